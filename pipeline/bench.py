@@ -74,7 +74,7 @@ def profile_substep(sim, repeats: int = 20) -> dict:
     for t in sim.terms:
         if t.has("after_velocity"):
             phases[f"{t.name} (after velocity)"] = (lambda t=t: t.after_velocity(dt))
-    phases["measure + checks"] = lambda: (scheme.measure(), sim.scheme.stats.to_numpy())
+    phases["measure + checks"] = lambda: (scheme.measure(), sim._check(1001))
     return {name: round(_time_it(fn, repeats), 3) for name, fn in phases.items()}
 
 

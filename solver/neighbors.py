@@ -11,15 +11,46 @@ import numpy as np
 import taichi as ti
 
 
+SCAN_BLOCK = 4096  # cells per block of the two-level prefix sum
+
+# a list-building particle's running state: neighbours found, and the visitor's sum
+Tally = ti.types.struct(count=ti.i32, acc=ti.f32)
+
+
 class NeighborOverflow(RuntimeError):
     pass
 
 
 @ti.data_oriented
+class ListOnly:
+    """The build's default visitor: lists only, no sum (compiles to nothing)."""
+
+    @ti.func
+    def begin(self, i: ti.i32) -> ti.f32:
+        return 0.0
+
+    @ti.func
+    def pair(self, i: ti.i32, j: ti.i32, slot: ti.i32, rij: ti.math.vec3, hi: ti.f32, acc: ti.f32) -> ti.f32:
+        return acc
+
+    @ti.func
+    def end(self, i: ti.i32, count: ti.i32, acc: ti.f32):
+        pass
+
+
+LIST_ONLY = ListOnly()
+
+
+@ti.data_oriented
 class NeighborGrid:
     def __init__(self, state, origin, extent, cell_size: float, periodic=(False, False, False),
-                 max_neighbors: int = 96, cells_per_support: int = 2):
+                 max_neighbors: int = 96, cells_per_support: int = 2, uniform_h: bool = False,
+                 kernel_values: bool = False):
+        """`cell_size`: the largest support radius. `uniform_h`: every particle has that support (no
+        per-pair max to take). `kernel_values`: keep a slot per list entry for W_ij (the density
+        pass fills it; passes before the positions move read it instead of re-evaluating W)."""
         self.state = state
+        self.uniform_h = bool(uniform_h)
         self.periodic = tuple(bool(p) for p in periodic)
         # cells of half the support: the stencil covers (2.5 h)^3 instead of (3 h)^3 of candidates
         self.reach = int(cells_per_support)
@@ -37,15 +68,20 @@ class NeighborGrid:
         cap = state.capacity
         self.cell_count = ti.field(ti.i32, self.n_cells)
         self.cell_start = ti.field(ti.i32, self.n_cells + 1)
-        self.cell_cursor = ti.field(ti.i32, self.n_cells)
         self.particle_cell = ti.field(ti.i32, cap)
+        self.rank = ti.field(ti.i32, cap)
+        self.n_blocks = -(-self.n_cells // SCAN_BLOCK)
+        self.block_sum = ti.field(ti.i32, self.n_blocks)
+        self.block_offset = ti.field(ti.i32, self.n_blocks)
         self.sorted = ti.field(ti.i32, cap)
         self.neighbors = ti.field(ti.i32, (cap, self.max_neighbors))
         self.neighbor_count = ti.field(ti.i32, cap)
         self.overflow = ti.field(ti.i32, ())
         self.order = ti.field(ti.i32, cap)
         self.sorted_position = ti.Vector.field(3, ti.f32, cap)  # positions in cell order: streaming reads
-        self.sorted_h = ti.field(ti.f32, cap)
+        self.sorted_h = ti.field(ti.f32, cap if not self.uniform_h else 1)
+        self.has_kernel_values = bool(kernel_values)
+        self.kernel_value = ti.field(ti.f32, (cap, self.max_neighbors) if kernel_values else (1, 1))
 
     # ------------------------------------------------------------ geometry
     @ti.func
@@ -83,51 +119,76 @@ class NeighborGrid:
     def _count(self, n: ti.i32):
         for c in range(self.n_cells):
             self.cell_count[c] = 0
-            self.cell_cursor[c] = 0
         for i in range(n):
             c = self.flat(self.cell_coord(self.state.position[i]))
             self.particle_cell[i] = c
-            ti.atomic_add(self.cell_count[c], 1)
+            self.rank[i] = ti.atomic_add(self.cell_count[c], 1)  # racy rank: made deterministic below
 
     @ti.kernel
     def _scan_and_place(self, n: ti.i32):
+        # exclusive prefix sum of the counts: block sums in parallel, block offsets serially
+        for b in range(self.n_blocks):
+            total = 0
+            for c in range(b * SCAN_BLOCK, ti.min((b + 1) * SCAN_BLOCK, self.n_cells)):
+                total += self.cell_count[c]
+            self.block_sum[b] = total
         ti.loop_config(serialize=True)
-        for c in range(self.n_cells + 1):
-            if c == 0:
-                self.cell_start[0] = 0
+        for b in range(self.n_blocks):
+            if b == 0:
+                self.block_offset[0] = 0
             else:
-                self.cell_start[c] = self.cell_start[c - 1] + self.cell_count[c - 1]
-        ti.loop_config(serialize=True)
+                self.block_offset[b] = self.block_offset[b - 1] + self.block_sum[b - 1]
+        for b in range(self.n_blocks):
+            start = self.block_offset[b]
+            for c in range(b * SCAN_BLOCK, ti.min((b + 1) * SCAN_BLOCK, self.n_cells)):
+                self.cell_start[c] = start
+                start += self.cell_count[c]
+        self.cell_start[self.n_cells] = n
         for i in range(n):
-            c = self.particle_cell[i]
-            self.sorted[self.cell_start[c] + self.cell_cursor[c]] = i
-            self.cell_cursor[c] += 1
+            self.sorted[self.cell_start[self.particle_cell[i]] + self.rank[i]] = i
+        # ascending index inside every cell (a handful each): the order of every neighbour sum is
+        # then the same on every run and backend, as a serial placement would give
+        for c in range(self.n_cells):
+            a, b = self.cell_start[c], self.cell_start[c + 1]
+            for k in range(a + 1, b):
+                v = self.sorted[k]
+                m = k
+                while m > a and self.sorted[m - 1] > v:
+                    self.sorted[m] = self.sorted[m - 1]
+                    m -= 1
+                self.sorted[m] = v
         for k in range(n):
             self.sorted_position[k] = self.state.position[self.sorted[k]]
-            self.sorted_h[k] = self.state.h[self.sorted[k]]
+            if ti.static(not self.uniform_h):
+                self.sorted_h[k] = self.state.h[self.sorted[k]]
 
     @ti.func
-    def _append(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32, count: ti.i32) -> ti.i32:
-        """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list."""
+    def _append(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32, visitor: ti.template(),
+                tally: Tally) -> Tally:
+        """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list (and the visitor)."""
         for k in range(k0, k1):
             j = self.sorted[k]
             if j != i:
                 d = self.offset(xi, self.sorted_position[k])
-                hij = ti.max(hi, self.sorted_h[k])
+                hij = hi
+                if ti.static(not self.uniform_h):
+                    hij = ti.max(hi, self.sorted_h[k])
                 if d.dot(d) < hij * hij:
-                    if count < self.max_neighbors:
-                        self.neighbors[i, count] = j
-                    count += 1
-        return count
+                    if tally.count < self.max_neighbors:
+                        self.neighbors[i, tally.count] = j
+                        tally.acc = visitor.pair(i, j, tally.count, d, hi, tally.acc)
+                    tally.count += 1
+        return tally
 
     @ti.kernel
-    def _lists(self, first: ti.i32, n: ti.i32):
+    def _lists(self, visitor: ti.template()):
         self.overflow[None] = 0
-        for i in range(first, n):
-            xi = self.state.position[i]
-            hi = self.state.h[i]
+        s = self.state
+        for i in range(s.n_boundary, s.n):
+            xi = s.position[i]
+            hi = s.h[i]
             ci = self.cell_coord(xi)
-            count = 0
+            tally = Tally(count=0, acc=visitor.begin(i))
             for d in ti.static(ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))):
                 cx, cy = ci[0] + d[0], ci[1] + d[1]
                 inside = True
@@ -143,23 +204,27 @@ class NeighborGrid:
                     if ti.static(self.periodic[2]):  # wrapped z: separate cells
                         for dz in ti.static(range(-self.reach, self.reach + 1)):
                             f = self.flat(ti.math.ivec3(cx, cy, (ci[2] + dz + self.dims[2]) % self.dims[2]))
-                            count = self._append(i, xi, hi, self.cell_start[f], self.cell_start[f + 1], count)
-                    else:  # the column's z-neighbours are contiguous in the sorted order
+                            tally = self._append(i, xi, hi, self.cell_start[f], self.cell_start[f + 1], visitor, tally)
+                    else:  # the column's z-cells within the support are contiguous in the sorted order
                         z0 = ti.max(ci[2] - self.reach, 0)
                         z1 = ti.min(ci[2] + self.reach, self.dims[2] - 1)
                         f0 = self.flat(ti.math.ivec3(cx, cy, z0))
                         f1 = self.flat(ti.math.ivec3(cx, cy, z1))
-                        count = self._append(i, xi, hi, self.cell_start[f0], self.cell_start[f1 + 1], count)
+                        tally = self._append(i, xi, hi, self.cell_start[f0], self.cell_start[f1 + 1], visitor, tally)
+            count = tally.count
             if count > self.max_neighbors:
                 ti.atomic_max(self.overflow[None], count)
                 count = self.max_neighbors
             self.neighbor_count[i] = count
+            visitor.end(i, count, tally.acc)
 
-    def build(self) -> None:
+    def build(self, visitor=None) -> None:
+        """Cells, then every dynamic particle's list; `visitor` (begin/pair/end ti.funcs) sums over
+        each neighbour as it is found (the density pass, fused into the build)."""
         s = self.state
         self._count(s.n)
         self._scan_and_place(s.n)
-        self._lists(s.n_boundary, s.n)
+        self._lists(visitor if visitor is not None else LIST_ONLY)
         over = int(self.overflow[None])
         if over:
             raise NeighborOverflow(f"a particle has {over} neighbours, more than solver.max_neighbors = "

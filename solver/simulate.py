@@ -216,8 +216,12 @@ class Simulation:
                                          f"periodic axes at least 2.5 kernel supports long ({2.5 * self.layout.max_h:g} m)",
                                          f"axis {'xyz'[short[0]]} is {dmax[short[0]] - dmin[short[0]]:g} m")])
         pad = np.where(periodic, 0.0, 2 * self.layout.max_h + self.layout.min_spacing)
+        h = arrays["h"]
+        changes_h = any(getattr(TERMS[t], "changes_h", False) for t in self.selected)
         self.grid = NeighborGrid(self.state, dmin - pad, (dmax - dmin) + 2 * pad, self.layout.max_h,
-                                 periodic=tuple(periodic), max_neighbors=sol.max_neighbors)
+                                 periodic=tuple(periodic), max_neighbors=sol.max_neighbors,
+                                 uniform_h=bool(np.all(h == self.layout.max_h)) and not changes_h,
+                                 kernel_values=any(getattr(TERMS[t], "reads_kernel_values", False) for t in self.selected))
         tables = ObjectTables(self.layout.rest_density, self.layout.friction, self.layout.viscosity_tables)
         self.ctx = Context(state=self.state, grid=self.grid, kernels=KernelSet(sol.kernel), tables=tables,
                            solver=sol, selected=tuple(self.selected), min_spacing=self.layout.min_spacing,
@@ -310,10 +314,10 @@ class Simulation:
         return count
 
     def _check(self, frame: int) -> None:
-        stats = self.scheme.stats.to_numpy()
-        vmax = math.sqrt(max(float(stats[0]), 0.0))
-        if stats[2] > 0 or vmax > self.shot.spec.solver.max_speed or not math.isfinite(vmax):
-            i = int(stats[3]) if stats[2] > 0 else self._fastest()
+        stats = self.scheme.last_stats
+        vmax = stats.max_speed
+        if stats.bad_particle >= 0 or vmax > self.shot.spec.solver.max_speed or not math.isfinite(vmax):
+            i = stats.bad_particle if stats.bad_particle >= 0 else self._fastest()
             raise self._diagnose(frame, i, vmax)
 
     def _fastest(self) -> int:

@@ -8,10 +8,17 @@ A scheme subclasses `SchemeBase` and adds its pressure (`pressure_pair` for diag
 
 
 import math
+from typing import NamedTuple
 
 import taichi as ti
 
 from ..state import BOUNDARY, LIQUID
+
+
+class StepStats(NamedTuple):
+    max_speed: float  # m/s over dynamic particles
+    max_accel: float  # m/s²
+    bad_particle: int  # index of a particle with a non-finite or huge value, -1 when none
 
 
 @ti.func
@@ -45,6 +52,43 @@ def contact(ctx: ti.template(), i: ti.i32, x: ti.math.vec3, v: ti.math.vec3, bou
 
 
 @ti.data_oriented
+class DensitySum:
+    """ρ_i = m_i W(0, h_i) + Σ_j m_j W(r_ij, h_i) + the density terms (eq. 2; a solid neighbour is a
+    ghost with the liquid particle's mass, [SB12]). A visitor of the neighbour build (begin, pair,
+    end), so the sum is taken while each list is found; it also keeps W_ij per list entry when the
+    grid holds kernel values (XSPH reads them: the positions do not move before it)."""
+
+    def __init__(self, ctx, density_terms: list):
+        self.ctx = ctx
+        self.density_terms = density_terms
+
+    @ti.func
+    def begin(self, i: ti.i32) -> ti.f32:
+        s = self.ctx.state
+        return s.mass[i] * self.ctx.kernels.w(0.0, s.h[i])
+
+    @ti.func
+    def pair(self, i: ti.i32, j: ti.i32, slot: ti.i32, rij: ti.math.vec3, hi: ti.f32, acc: ti.f32) -> ti.f32:
+        s, g = self.ctx.state, self.ctx.grid
+        w = self.ctx.kernels.w(rij.norm(), hi)
+        if ti.static(g.has_kernel_values):
+            g.kernel_value[i, slot] = w
+        mj = s.mass[j]
+        if s.phase[j] != LIQUID:
+            mj = s.mass[i]  # solid ghosts carry the liquid particle's mass
+        return acc + mj * w
+
+    @ti.func
+    def end(self, i: ti.i32, count: ti.i32, acc: ti.f32):
+        s = self.ctx.state
+        if s.phase[i] == LIQUID:
+            rho = acc
+            for t in ti.static(self.density_terms):
+                rho += t.density_extra(i)
+            s.density[i] = rho
+
+
+@ti.data_oriented
 class SchemeBase:
     name = "scheme"
 
@@ -55,27 +99,26 @@ class SchemeBase:
         self.has_ghost = self.ghost is not None
         self.density_terms = [t for t in terms if t.has("density_extra")]
         self.force_terms = [t for t in terms if t.has("accel_pair")]
+        self.density_sum = DensitySum(ctx, self.density_terms)
         self.gravity = ti.math.vec3(*ctx.gravity)
-        self.stats = ti.field(ti.f32, 4)  # max |v|, max |a|, non-finite flag, worst particle
+        self._v2, self._a2, self._bad = ti.field(ti.f32, ()), ti.field(ti.f32, ()), ti.field(ti.i32, ())
+        self.last_stats = StepStats(0.0, 0.0, -1)
 
     # ------------------------------------------------------------ density (eq. 2, solid ghosts carry m_i)
+    def build_and_density(self) -> None:
+        """Neighbour lists with the density summed as each neighbour is found (one pass)."""
+        self.ctx.grid.build(self.density_sum)
+
     @ti.kernel
     def density(self):
-        s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
+        """The same sum over the existing lists (positions unchanged since the build)."""
+        s, g = self.ctx.state, self.ctx.grid
         for i in range(s.n_boundary, s.n):
-            if s.phase[i] == LIQUID:
-                hi, mi = s.h[i], s.mass[i]
-                rho = mi * k.w(0.0, hi)
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
-                    r = g.offset(s.position[i], s.position[j]).norm()
-                    mj = s.mass[j]
-                    if s.phase[j] != LIQUID:
-                        mj = mi  # solid ghosts carry the liquid particle's mass
-                    rho += mj * k.w(r, hi)
-                for t in ti.static(self.density_terms):
-                    rho += t.density_extra(i)
-                s.density[i] = rho
+            acc = self.density_sum.begin(i)
+            for n in range(g.neighbor_count[i]):
+                j = g.neighbors[i, n]
+                acc = self.density_sum.pair(i, j, n, g.offset(s.position[i], s.position[j]), s.h[i], acc)
+            self.density_sum.end(i, g.neighbor_count[i], acc)
 
     # ------------------------------------------------------------ diagnosis
     @ti.kernel
@@ -107,27 +150,33 @@ class SchemeBase:
                 s.velocity[i] = v
 
     @ti.kernel
-    def measure(self):
-        """max |v|, max |a| and the first non-finite particle, for dt and for diagnosis."""
+    def _measure(self) -> ti.math.vec4:
         s = self.ctx.state
-        for c in range(4):
-            self.stats[c] = 0.0
-        self.stats[3] = -1.0
-        for i in range(s.n_boundary, s.n):
+        self._v2[None] = 0.0
+        self._a2[None] = 0.0
+        self._bad[None] = -1
+        for i in range(s.n_boundary, s.n):  # 0-D targets: Taichi reduces these per thread, no contention
             v2 = s.velocity[i].norm_sqr()
             a2 = s.accel[i].norm_sqr()
-            ti.atomic_max(self.stats[0], v2)
-            ti.atomic_max(self.stats[1], a2)
+            ti.atomic_max(self._v2[None], v2)
+            ti.atomic_max(self._a2[None], a2)
             rho = s.density[i]
             x2 = s.position[i].norm_sqr()
             bad = ti.math.isnan(v2) or ti.math.isnan(a2) or ti.math.isnan(rho) or ti.math.isnan(x2) or (
                 v2 > 1e30) or (a2 > 1e30) or (x2 > 1e30) or ti.math.isinf(rho)
             if bad:
-                self.stats[2] = 1.0
-                ti.atomic_max(self.stats[3], ti.cast(i, ti.f32))
+                ti.atomic_max(self._bad[None], i)
+        return ti.math.vec4(self._v2[None], self._a2[None], 0.0, ti.cast(self._bad[None], ti.f32))
+
+    def measure(self) -> StepStats:
+        """max |v|, max |a| and a non-finite particle (or -1), for dt and for diagnosis; kept as
+        `last_stats` (one kernel and one transfer per substep)."""
+        v2, a2, _, bad = self._measure()
+        self.last_stats = StepStats(math.sqrt(max(float(v2), 0.0)), math.sqrt(max(float(a2), 0.0)), int(bad))
+        return self.last_stats
 
     def max_speed(self) -> float:
-        return math.sqrt(max(float(self.stats[0]), 0.0))
+        return self.last_stats.max_speed
 
     def max_accel(self) -> float:
-        return math.sqrt(max(float(self.stats[1]), 0.0))
+        return self.last_stats.max_accel

@@ -237,8 +237,7 @@ class Dfsph(SchemeBase):
 
     # ------------------------------------------------------------ the step
     def prime(self) -> None:
-        self.ctx.grid.build()
-        self.density()
+        self.build_and_density()
         for t in self.terms:
             t.after_density()
         self.forces()
@@ -246,10 +245,9 @@ class Dfsph(SchemeBase):
 
     def substep(self, dt: float) -> None:
         p = self.params
-        self.ctx.grid.build()
+        self.build_and_density()
         for t in self.terms:
             t.begin_substep(dt)
-        self.density()
         for t in self.terms:
             t.after_density()
         self.factor()
@@ -273,8 +271,7 @@ class Dfsph(SchemeBase):
         self._last_dt = dt
 
     def dt_limits(self) -> list[tuple[float, str]]:
-        self.measure()
-        vmax, amax = self.max_speed(), self.max_accel()
+        vmax, amax = self.max_speed(), self.max_accel()  # measured after the last substep (or prime)
         dx = self.ctx.min_spacing
         out = []
         if vmax > 0:

@@ -85,8 +85,7 @@ class Wcsph(SchemeBase):
     def prime(self) -> None:
         """Density, term state and pressure of the current positions, so that the first dt knows
         every limit (the viscous one needs μ and ρ)."""
-        self.ctx.grid.build()
-        self.density()
+        self.build_and_density()
         for t in self.terms:
             t.after_density()
         self.pressure()
@@ -94,10 +93,9 @@ class Wcsph(SchemeBase):
         self.measure()
 
     def substep(self, dt: float) -> None:
-        self.ctx.grid.build()
+        self.build_and_density()
         for t in self.terms:
             t.begin_substep(dt)
-        self.density()
         for t in self.terms:
             t.after_density()
         self.pressure()
@@ -110,9 +108,7 @@ class Wcsph(SchemeBase):
             t.end_substep(dt)
 
     def dt_limits(self) -> list[tuple[float, str]]:
-        self.measure()
-        vmax = math.sqrt(max(float(self.stats[0]), 0.0))
-        amax = math.sqrt(max(float(self.stats[1]), 0.0))
+        vmax, amax = self.max_speed(), self.max_accel()  # measured after the last substep (or prime)
         dx = self.ctx.min_spacing
         out = [(self.cfl * dx / (self.sound_speed + vmax), "cfl")]
         if amax > 0:

@@ -20,6 +20,8 @@ HOOKS = ("begin_substep", "density_extra", "after_density", "accel_pair", "after
 class Term:
     name = "term"
     fields: dict = {}  # name -> (taichi dtype, vector width or 0)
+    changes_h = False  # a term that changes kernel sizes (splitting) turns the grid's uniform-h path off
+    reads_kernel_values = False  # reads W_ij of the density pass from the grid (before positions move)
 
     def __init__(self, params, ctx):
         self.params = params

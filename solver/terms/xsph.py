@@ -18,6 +18,7 @@ from .base import Term
 class Xsph(Term):
     name = "xsph"
     fields = {"xsph_velocity": (ti.f32, 3)}
+    reads_kernel_values = True
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
@@ -28,18 +29,18 @@ class Xsph(Term):
 
     @ti.kernel
     def smooth(self):
-        s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
+        s, g = self.ctx.state, self.ctx.grid
         for i in range(s.n_boundary, s.n):
             vi = s.velocity[i]
             dv = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
                 for n in range(g.neighbor_count[i]):
                     j = g.neighbors[i, n]
-                    r = g.offset(s.position[i], s.position[j]).norm()
+                    w = g.kernel_value[i, n]  # W(r_ij, h_i) of this substep's density pass
                     if s.phase[j] == LIQUID:
-                        dv += s.mass[j] / s.density[j] * (s.velocity[j] - vi) * k.w(r, s.h[i])
+                        dv += s.mass[j] / s.density[j] * (s.velocity[j] - vi) * w
                     elif ti.static(self.has_ghost):
-                        dv += s.mass[i] / s.density[i] * (self.ghost_velocity[j] - vi) * k.w(r, s.h[i])
+                        dv += s.mass[i] / s.density[i] * (self.ghost_velocity[j] - vi) * w
             s.xsph_velocity[i] = vi + self.epsilon * dv
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
