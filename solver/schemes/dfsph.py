@@ -54,6 +54,9 @@ class Dfsph(SchemeBase):
         self.totals = {"density_iterations": 0, "divergence_iterations": 0, "substeps": 0}
         self._last_dt = None
         self._own_dt = None  # the scheme's own stable step (its dt_limits), last asked
+        # V_j ∇W_ij per neighbour-list entry, from the factor pass: every solver iteration reads it
+        # instead of re-evaluating the kernel (positions do not move until the solves are done)
+        self.volume_grad = ti.Vector.field(3, ti.f32, (ctx.state.capacity, ctx.grid.max_neighbors))
 
     # ------------------------------------------------------------ helpers
     @ti.func
@@ -90,6 +93,7 @@ class Dfsph(SchemeBase):
                     j = g.neighbors[i, n]
                     rij = g.offset(s.position[i], s.position[j])
                     gv = self.volume(i, j) * self.grad(i, j, rij, rij.norm())
+                    self.volume_grad[i, n] = gv
                     sum_grad += gv
                     if s.phase[j] == LIQUID:
                         sum_sq += gv.norm_sqr()
@@ -111,9 +115,7 @@ class Dfsph(SchemeBase):
                 div = 0.0
                 vi = s.velocity[i]
                 for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
-                    rij = g.offset(s.position[i], s.position[j])
-                    div += self.volume(i, j) * (vi - s.velocity[j]).dot(self.grad(i, j, rij, rij.norm()))
+                    div += (vi - s.velocity[g.neighbors[i, n]]).dot(self.volume_grad[i, n])
                 step = 0.0
                 if ti.static(density):
                     res = ti.max(omega * (s.density[i] / t.rest_density[s.object[i]] - 1.0) + dt * div, 0.0)
@@ -139,8 +141,7 @@ class Dfsph(SchemeBase):
                 dv = ti.math.vec3(0.0)
                 for n in range(g.neighbor_count[i]):
                     j = g.neighbors[i, n]
-                    rij = g.offset(s.position[i], s.position[j])
-                    gw = self.volume(i, j) * self.grad(i, j, rij, rij.norm())
+                    gw = self.volume_grad[i, n]
                     if s.phase[j] == LIQUID:
                         dv += (ki + self.kval(j, density, warm) * scale) * gw
                     else:
