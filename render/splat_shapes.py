@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .neighbours import neighbour_lists
+from .neighbours import NeighbourPairs, neighbour_pairs
 
 TIP_OFFSET = 0.15  # in units of h; the leading particle of a thread has its neighbours behind it
 DENSITY_CLIP = (0.5, 1.5)
@@ -45,17 +45,15 @@ def orthonormal_frame(first: np.ndarray, hint: np.ndarray) -> np.ndarray:
     return np.stack([e0, e1, np.cross(e0, e1)], axis=1)
 
 
-def colour_field_normals(positions, mass, density, h, idx) -> np.ndarray:
+def colour_field_normals(pairs: NeighbourPairs, mass, density, h) -> np.ndarray:
     """Unit outward normals -grad c / |grad c| (zero where the field is flat)."""
-    n = len(positions)
-    pad = np.vstack([positions, np.zeros((1, 3))])
-    vol = np.append(mass / np.maximum(density, 1e-12), 0.0)
-    r = positions[:, None, :] - pad[idx]  # x_i - x_j
-    r2 = np.sum(r * r, axis=2)
-    hh = h[:, None] ** 2
-    # poly6 gradient: -945 / (32 pi h^9) r (h^2 - r^2)^2; constants cancel in the normalisation
-    w = np.where((idx < n) & (r2 < hh), (hh - r2) ** 2, 0.0) * vol[idx]
-    grad = -np.einsum("nk,nkd->nd", w, r)
+    vol = mass / np.maximum(density, 1e-12)
+    r2 = pairs.dist ** 2
+    hh = h[pairs.i] ** 2
+    # poly6 gradient: -945 / (32 pi h^9) r (h^2 - r^2)^2 with r = x_i - x_j = -offset; constants
+    # cancel in the normalisation
+    w = np.where(r2 < hh, (hh - r2) ** 2, 0.0) * vol[pairs.j]
+    grad = pairs.weighted_sum(w, (0,), (1,), (2,))
     length = np.linalg.norm(grad, axis=1, keepdims=True)
     return np.where(length > 0, -grad / np.maximum(length, 1e-30), 0.0)
 
@@ -65,19 +63,17 @@ def seed_ellipsoids(arrays: dict[str, np.ndarray], radii: np.ndarray, spec) -> n
     x = arrays["position"].astype("f8")
     v = arrays["velocity"].astype("f8")
     h = arrays["h"].astype("f8")
-    n = len(x)
-    idx, _ = neighbour_lists(x, h)
-    normal = colour_field_normals(x, arrays["mass"].astype("f8"), arrays["density"].astype("f8"), h, idx)
     speed = np.linalg.norm(v, axis=1)
     flow = np.where(speed[:, None] > 0, v / np.maximum(speed, 1e-30)[:, None], [[0.0, -1.0, 0.0]])
     s = np.clip(speed / spec.speed_ref, 0.0, 1.0)
     s = np.where(arrays["phase"] == 1, s, 0.0)  # only liquid stretches
+    # particles that do not stretch are spheres whatever their frame: their neighbours are not
+    # needed (a negative search radius keeps none of their pairs; they stay neighbours of others)
+    pairs = neighbour_pairs(x, np.where(s > 0, h, -1.0))
+    normal = colour_field_normals(pairs, arrays["mass"].astype("f8"), arrays["density"].astype("f8"), h)
 
-    pad = np.vstack([x, np.zeros((1, 3))])
-    offsets = np.einsum("nkd,nd->nk", pad[idx] - x[:, None, :], flow)
-    valid = (idx < n) & (idx != np.arange(n)[:, None])
-    count = valid.sum(1)
-    mean_offset = np.where(valid, offsets, 0.0).sum(1) / np.maximum(count, 1)
+    along = np.einsum("dp,pd->p", pairs.offset, flow[pairs.i])  # neighbour offsets along i's flow
+    mean_offset = pairs.sum(along) / np.maximum(pairs.count(), 1)
     has_normal = np.linalg.norm(normal, axis=1) > 0
     tip = (mean_offset < -TIP_OFFSET * h) & has_normal
 

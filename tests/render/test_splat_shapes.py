@@ -58,3 +58,24 @@ def test_seed_ellipsoids_stretch_along_the_flow_and_rest_as_spheres():
     assert np.all(lengths[moving, 0] > 1.5 * lengths[moving, 1])
     assert np.allclose(lengths[~moving], radii[~moving, None], rtol=1e-5)  # at rest: spheres
     assert np.allclose(np.prod(lengths, axis=1), radii ** 3, rtol=1e-4)  # volume kept
+
+
+def test_neighbour_pairs_match_brute_force_with_per_particle_radii():
+    from render.neighbours import neighbour_pairs
+
+    rng = np.random.default_rng(4)
+    x = rng.uniform(0, 0.05, (300, 3))
+    radius = rng.uniform(0.004, 0.012, 300)
+    radius[::7] = -1.0  # no pairs of their own, still neighbours of others
+    pairs = neighbour_pairs(x, radius)
+    d = np.linalg.norm(x[None, :, :] - x[:, None, :], axis=2)
+    want = (d <= radius[:, None]) & ~np.eye(300, dtype=bool)
+    got = np.zeros_like(want)
+    got[pairs.i, pairs.j] = True
+    assert len(pairs.i) == want.sum() and np.array_equal(got, want)
+    assert np.allclose(pairs.offset.T, x[pairs.j] - x[pairs.i]) and np.allclose(pairs.dist, d[pairs.i, pairs.j])
+    assert np.array_equal(pairs.count(), want.sum(1))
+    w = rng.uniform(size=len(pairs.i))
+    expect = np.zeros((300, 2))
+    np.add.at(expect, pairs.i, np.stack([w * pairs.offset[0], w * pairs.offset[1] * pairs.offset[2]], 1))
+    assert np.allclose(pairs.weighted_sum(w, (0,), (1, 2)), expect)
