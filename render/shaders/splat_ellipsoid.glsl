@@ -1,7 +1,6 @@
 // Ray-ellipsoid in unit-sphere space: o = M^-1 (ro - c), d = M^-1 rd, |o + s d/|d|| = 1, t = s/|d|.
 // The normal is M^-T times the unit-sphere point; chord = 2 sqrt(disc) / |d| as |rd| = 1.
 // As for spheres, disc = 1 - |miss|^2 keeps float32 precision (flat ellipsoids make o large).
-flat in vec3 v_center;
 flat in mat3 v_inv;
 flat in float v_radius;
 flat in vec3 v_tint;

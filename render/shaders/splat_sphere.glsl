@@ -2,7 +2,6 @@
 // The discriminant is r^2 - |oc - (oc.rd) rd|^2 (the ray's squared miss distance), not b^2 - c:
 // at 1 m from a 2 mm particle b^2 and c agree to 6 digits and float32 would lose the difference
 // (Haines et al., "Precision Improvements for Ray/Sphere Intersection", Ray Tracing Gems 2019).
-flat in vec3 v_center;
 flat in float v_radius;
 flat in vec3 v_tint;
 

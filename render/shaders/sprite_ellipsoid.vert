@@ -1,7 +1,7 @@
 #version 330
-// Ellipsoid splat: a quad around the bounding sphere; the fragment intersects the ellipsoid
-// {x : |M^-1 (x - c)| = 1}, M's columns being the semi-axes.
-in vec2 in_corner;
+// Ellipsoid splat: a point sprite around the bounding sphere; the fragment intersects the
+// ellipsoid {x : |M^-1 (x - c)| = 1}, M's columns being the semi-axes.
+#include "sprite_common.glsl"
 in vec3 in_center;
 in vec3 in_axis0;    // semi-axes in world space (direction x length)
 in vec3 in_axis1;
@@ -10,9 +10,7 @@ in vec3 in_tint;
 uniform mat4 u_view;
 uniform mat4 u_proj;
 uniform bool u_ortho;
-const float MAX_GROW = 8.0;  // quads of splats at grazing angles stay bounded
-out vec3 v_view_pos;
-flat out vec3 v_center;
+const float MAX_GROW = 8.0;  // sprites of splats at grazing angles stay bounded
 flat out mat3 v_inv;     // view space -> unit sphere space
 flat out float v_radius; // volume-equivalent radius
 flat out vec3 v_tint;
@@ -26,13 +24,10 @@ void main() {
         float d2 = dot(c, c);
         grow = min(sqrt(d2 / max(d2 - rb * rb, 1e-12)) * sqrt(d2) / max(-c.z, 1e-6), MAX_GROW);
     }
-    vec3 p = c + vec3(in_corner * rb * grow, 0.0);
-    v_view_pos = p;
-    v_center = c;
+    emit_sprite(c, rb * grow, u_proj, u_ortho);
     v_inv = inverse(m);
     v_radius = pow(abs(determinant(m)), 1.0 / 3.0);
     v_tint = in_tint;
-    gl_Position = u_proj * vec4(p, 1.0);
     // a splat reaching the eye plane would cover the whole view: drop it (outside the clip box)
     if (!u_ortho && -c.z < rb) gl_Position = vec4(2.0, 2.0, 2.0, 1.0);
 }

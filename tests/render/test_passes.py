@@ -53,6 +53,37 @@ def test_radius_grows_the_footprint(gl):
     assert (big > 0).sum() == pytest.approx(4 * (small > 0).sum(), rel=0.1)
 
 
+@pytest.mark.parametrize("kind", ["sphere", "ellipsoid"])
+def test_splat_centred_off_screen_still_draws_its_visible_part(gl, kind):
+    """Point sprites are clipped by their centre: the guard band must keep the visible part."""
+    cam = straight_camera()
+    d, r = 1.0, 0.06
+    x_edge = d * cam.tan_half_fov[0]  # the left image edge at depth d
+    c = np.array([[-x_edge - 0.5 * r, 0.0, -d]], "f4")  # centre half a radius beyond the edge
+    axes = None if kind == "sphere" else (np.eye(3) * r)[None].astype("f4")
+    depth = render_depth(gl, SplatSet(c, np.array([r], "f4"), np.ones((1, 3), "f4"), axes))
+    covered = depth > 0
+    assert covered[:, 0].any() and not covered[:, -1].any()
+    px_per_m = cam.width / (2 * x_edge)
+    assert covered.any(axis=0).sum() == pytest.approx(0.5 * r * px_per_m, abs=1.5)  # half a radius shows
+
+
+def test_sprite_footprint_covers_the_whole_sphere_off_axis(gl):
+    """Near the image corner a sphere's silhouette is an ellipse larger than r: nothing is cut."""
+    cam = straight_camera()
+    d, r = 0.6, 0.05
+    tx, ty = cam.tan_half_fov
+    c = np.array([[0.7 * d * tx, 0.7 * d * ty, -d]], "f4")
+    depth = render_depth(gl, SplatSet(c, np.array([r], "f4"), np.ones((1, 3), "f4")))
+    h, w = depth.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    ray = np.stack([((xs + 0.5) / w * 2 - 1) * tx, (1 - (ys + 0.5) / h * 2) * ty, -np.ones((h, w))], -1)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    miss2 = np.sum(c[0] ** 2) - np.einsum("hwk,k->hw", ray, c[0]) ** 2  # squared ray-centre distance
+    inside = miss2 < (r * r) * 0.98  # clearly inside the silhouette
+    assert inside.sum() > 50 and (depth[inside] > 0).all()
+
+
 # ---------------------------------------------------------------- pass 2: ellipsoids
 def test_flat_sheet_gives_constant_depth(gl):
     depth = render_depth(gl, flat_ellipsoid_sheet(depth=1.0, radius=0.05, half=0.5))
