@@ -85,19 +85,30 @@ def seed_ellipsoids(arrays: dict[str, np.ndarray], radii: np.ndarray, spec) -> n
     return (frame * lengths[:, :, None]).astype("f4")
 
 
+DENSE_CELLS_PER_PARTICLE = 64  # occupancy as a dense grid while it has at most this many cells per particle
+
+
 def interior_mask(positions: np.ndarray, spacing: float) -> np.ndarray:
     """Particles that cannot be seen: their cell (edge = the particle spacing) has all six face
     neighbours occupied, so the neighbours' splats (radius > spacing / sqrt 2) cover it from every
-    side. Conservative: an empty cell anywhere next to a particle keeps it. Costs a sort, no tree."""
+    side. Conservative: an empty cell anywhere next to a particle keeps it. No tree: a dense
+    occupancy grid where the particles fill their box well, else a sort of the cell keys."""
     if len(positions) == 0:
         return np.zeros(0, bool)
     cell = np.floor(positions / spacing).astype(np.int64)
     cell -= cell.min(0) - 1  # keep indices positive, with a free border for the neighbours
     dims = cell.max(0) + 2
     key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-    occupied = np.unique(key)
     strides = np.array([dims[1] * dims[2], dims[2], 1])
     inside = np.ones(len(positions), bool)
+    if np.prod(dims) <= DENSE_CELLS_PER_PARTICLE * len(positions):
+        occupied = np.zeros(int(np.prod(dims)), bool)
+        occupied[key] = True
+        for axis in range(3):
+            for sign in (-1, 1):
+                inside &= occupied[key + sign * strides[axis]]
+        return inside
+    occupied = np.unique(key)
     for axis in range(3):
         for sign in (-1, 1):
             k = key + sign * strides[axis]

@@ -79,3 +79,20 @@ def test_neighbour_pairs_match_brute_force_with_per_particle_radii():
     expect = np.zeros((300, 2))
     np.add.at(expect, pairs.i, np.stack([w * pairs.offset[0], w * pairs.offset[1] * pairs.offset[2]], 1))
     assert np.allclose(pairs.weighted_sum(w, (0,), (1, 2)), expect)
+
+
+@pytest.mark.parametrize("spread", [False, True])
+def test_interior_mask_keeps_every_particle_next_to_an_empty_cell(spread):
+    """Both the dense grid and (for spread-out particles) the sorted keys give the same answer."""
+    from render.splat_shapes import interior_mask
+
+    s = 0.004
+    g = np.stack(np.meshgrid(*[np.arange(5)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    x = (g + 0.5) * s
+    if spread:  # a far-away particle makes the box too sparse for a dense grid
+        x = np.vstack([x, [[10.0, 10.0, 10.0]]])
+    inside = interior_mask(x, s)
+    expect = np.all((g >= 1) & (g <= 3), axis=1)  # the 3x3x3 core of the 5x5x5 block
+    assert np.array_equal(inside[:125], expect)
+    if spread:
+        assert not inside[125]
