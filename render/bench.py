@@ -21,7 +21,7 @@ from .camera import view_camera
 from .collider_meshes import shape_mesh
 from .context import create_context
 from .lights import scene_lights
-from .output import to_8bit, write_png
+from .output import write_png
 from .renderer import PASS_ORDER, Renderer
 from .scene import build_scene
 
@@ -71,15 +71,12 @@ def run_shape(gl, arrays, shape: str, meshes, frames: int, out: Path) -> dict:
             camera = view_camera(spec.camera, spec.resolution, scene.bounds())
             result = renderer.render(scene, camera, scene_lights(spec))
             t2 = time.perf_counter()
-            beauty = result.beauty()
+            srgb = result.beauty_srgb8()  # what a PNG frame stores: sRGB encoded on the GPU, 8-bit readback
             t3 = time.perf_counter()
-            to_8bit(beauty)
-            t4 = time.perf_counter()
             if i == 0:
-                write_png(out / f"render_bench_{shape}.png", beauty)
+                write_png(out / f"render_bench_{shape}.png", srgb)
                 continue  # warm-up: shader compilation and JIT
-            rows.append({"pre_render": t1 - t0, **result.timings, "readback": t3 - t2, "encode": t4 - t3,
-                         "frame": t4 - t0})
+            rows.append({"pre_render": t1 - t0, **result.timings, "readback": t3 - t2, "frame": t3 - t0})
     finally:
         renderer.release()
     return {k: float(np.median([r.get(k, 0.0) for r in rows])) for k in rows[0]}
@@ -95,7 +92,7 @@ def run_cli(args) -> int:
                                 max=(1.5 * extent, 0.0, 1.5 * extent)), "plate")
     shapes = [s for s in SHAPES if s in os.environ.get("TALLOW_BENCH_SHAPES", ",".join(SHAPES)).split(",")]
     results = {shape: run_shape(gl, arrays, shape, [plate], FRAMES, out) for shape in shapes}
-    columns = ["pre_render", *PASS_ORDER, "readback", "encode", "frame"]
+    columns = ["pre_render", *PASS_ORDER, "readback", "frame"]
     report = {"particles": len(arrays["position"]), "resolution": list(RESOLUTION), "gl": gl.describe(),
               "cpu_count": os.cpu_count(), "frames_timed": FRAMES, "goal_s": GOAL_S,
               "seconds": results}

@@ -25,11 +25,13 @@ def to_8bit(rgb_linear: np.ndarray) -> np.ndarray:
     return np.round(linear_to_srgb(rgb_linear) * 255).astype(np.uint8)
 
 
-def write_png(path: Path, rgb_linear: np.ndarray) -> Path:
+def write_png(path: Path, rgb: np.ndarray) -> Path:
+    """`rgb`: linear float RGB, or 8-bit sRGB already encoded (uint8, e.g. FrameResult.beauty_srgb8)."""
     import io
 
     buf = io.BytesIO()
-    Image.fromarray(to_8bit(rgb_linear), "RGB").save(buf, format="PNG")
+    pixels = rgb if rgb.dtype == np.uint8 else to_8bit(rgb)
+    Image.fromarray(pixels, "RGB").save(buf, format="PNG")
     atomic_write_bytes(Path(path), buf.getvalue())
     return Path(path)
 

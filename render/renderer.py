@@ -4,6 +4,7 @@ so the times are the pass's own)."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -12,6 +13,7 @@ from .camera import Camera
 from .gpu import Target
 from .lights import LightRig
 from .passes.colliders import ColliderGeometry, CollidersPass, MeshGeometry, colliders_target
+from .passes.encode import EncodePass, srgb8_target
 from .passes.normals import NormalsPass, normals_target
 from .passes.shading import ShadingPass, beauty_target
 from .passes.shadow_map import ShadowMapPass, shadow_target
@@ -32,9 +34,14 @@ class FrameResult:
 
     targets: dict[str, Target]
     timings: dict[str, float] = field(default_factory=dict)
+    encode: Callable[[], Target] | None = None  # runs the sRGB encode pass into its target
 
     def beauty(self) -> np.ndarray:
         return self.targets["beauty"].read("beauty")[..., :3]
+
+    def beauty_srgb8(self) -> np.ndarray:
+        """The beauty as 8-bit sRGB (h, w, 3), encoded on the GPU: what a PNG frame stores."""
+        return self.encode().read("srgb")[..., :3]
 
     def aovs(self) -> dict[str, np.ndarray]:
         """beauty (linear RGB), depth (smoothed eye depth, 0 = none), normal (view space), thickness."""
@@ -67,11 +74,13 @@ class Renderer:
         self.smoothing = SmoothingPass(gl, spec.smoothing.filter)
         self.normals = NormalsPass(gl)
         self.shading = ShadingPass(gl)
+        self.encode = EncodePass(gl)
         ctx, size = self.ctx, self.size
         self.targets = {"depth": depth_target(ctx, size), "smooth_spare": smoothing_target(ctx, size),
                         "thickness": thickness_target(ctx, self.thickness_size),
                         "normals": normals_target(ctx, size),
                         "colliders": colliders_target(ctx, size), "beauty": beauty_target(ctx, size),
+                        "srgb8": srgb8_target(ctx, size),
                         "shadow": shadow_target(ctx, spec.key_light.shadow_resolution),
                         "tsm": tsm_target(ctx, spec.translucency.resolution)}
 
@@ -139,7 +148,7 @@ class Renderer:
                 surface.release()
             colliders.release()
         targets = dict(T, smoothed=smoothed)
-        return FrameResult(targets, t)
+        return FrameResult(targets, t, lambda: self.encode.run(T["beauty"]["beauty"], T["srgb8"]))
 
     def release(self) -> None:
         for target in self.targets.values():

@@ -75,13 +75,9 @@ def render_stage(shot, dirs, options) -> dict:
             t_gpu = time.perf_counter()
             png = frame_path(dirs.render, shot.name, frame, "png")
             if spec.output.exr:
-                aovs = result.aovs()
-                write_exr(frame_path(dirs.render, shot.name, frame, "exr"), aovs)
-                beauty = aovs["beauty"]
-            else:
-                beauty = result.beauty()
+                write_exr(frame_path(dirs.render, shot.name, frame, "exr"), result.aovs())
             if spec.output.png:
-                write_png(png, beauty)
+                write_png(png, result.beauty_srgb8())
                 written.append((frame, png))
             times = {"read": t_read - t0, "pre_render": t_scene - t_read, **result.timings,
                      "write": time.perf_counter() - t_gpu}

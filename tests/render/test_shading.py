@@ -75,3 +75,16 @@ def test_box_collider_mesh_is_opaque_at_its_face(gl):
     beauty = result.beauty()
     assert not np.allclose(beauty[h // 2, w // 2], spec.background)
     assert np.allclose(beauty[0, 0], spec.background, atol=1e-6)  # the corner sees the background
+
+
+def test_gpu_srgb_encode_matches_the_cpu_transfer_curve(gl, case_arrays):
+    """PNG frames take the GPU-encoded 8-bit beauty; it must equal render.output.to_8bit."""
+    from render.output import to_8bit
+
+    result = render_arrays(gl, case_arrays["hot_cold_pair"], cases.case_spec("hot_cold_pair"),
+                           melt_by_object=cases.MELT_C, collider_objects={1})
+    gpu, cpu = result.beauty_srgb8().astype(int), to_8bit(result.beauty()).astype(int)
+    assert gpu.shape == cpu.shape and gpu.dtype == cpu.dtype
+    diff = np.abs(gpu - cpu)
+    assert diff.max() <= 1 and (diff > 0).mean() < 0.01  # float32 pow may round the last level apart
+    assert len(np.unique(cpu)) > 50  # a real image, not a flat one
