@@ -89,10 +89,14 @@ DENSE_CELLS_PER_PARTICLE = 64  # occupancy as a dense grid while it has at most 
 
 
 def interior_mask(positions: np.ndarray, spacing: float) -> np.ndarray:
-    """Particles that cannot be seen: their cell (edge = the particle spacing) has all six face
-    neighbours occupied, so the neighbours' splats (radius > spacing / sqrt 2) cover it from every
-    side. Conservative: an empty cell anywhere next to a particle keeps it. No tree: a dense
-    occupancy grid where the particles fill their box well, else a sort of the cell keys."""
+    """Particles that cannot be seen: all 26 cells around theirs (edge = the particle spacing) are
+    occupied. Six face neighbours are not enough: on a lattice surface facing (1, 1, 1) the outer
+    layer is a triangular grid of pitch sqrt(2) spacing whose holes lie 0.816 spacing from the
+    nearest centre, beyond a 1.6 x half-spacing splat, and the view ray through a hole would pass
+    culled particles all the way through the body (1-pixel depth holes that the normals turn into
+    dark dots and streaks). With 26 the layer under such a surface is drawn too. Conservative: an
+    empty cell anywhere around a particle keeps it. No tree: a dense occupancy grid where the
+    particles fill their box well, else a sort of the cell keys."""
     if len(positions) == 0:
         return np.zeros(0, bool)
     cell = np.floor(positions / spacing).astype(np.int64)
@@ -100,18 +104,17 @@ def interior_mask(positions: np.ndarray, spacing: float) -> np.ndarray:
     dims = cell.max(0) + 2
     key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
     strides = np.array([dims[1] * dims[2], dims[2], 1])
+    around = [int(np.dot(np.array(d) - 1, strides)) for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)]
     inside = np.ones(len(positions), bool)
     if np.prod(dims) <= DENSE_CELLS_PER_PARTICLE * len(positions):
         occupied = np.zeros(int(np.prod(dims)), bool)
         occupied[key] = True
-        for axis in range(3):
-            for sign in (-1, 1):
-                inside &= occupied[key + sign * strides[axis]]
+        for step in around:
+            inside &= occupied[key + step]
         return inside
     occupied = np.unique(key)
-    for axis in range(3):
-        for sign in (-1, 1):
-            k = key + sign * strides[axis]
-            pos = np.searchsorted(occupied, k)
-            inside &= occupied[np.minimum(pos, len(occupied) - 1)] == k
+    for step in around:
+        k = key + step
+        pos = np.searchsorted(occupied, k)
+        inside &= occupied[np.minimum(pos, len(occupied) - 1)] == k
     return inside

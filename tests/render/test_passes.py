@@ -204,3 +204,28 @@ def test_normals_of_a_plane_are_its_normal(gl, tilt_deg):
     assert np.allclose(-p[..., 2], z, rtol=1e-6)
     src.release()
     target.release()
+
+
+@pytest.mark.parametrize("normal", [(1, 1, 1), (2, 1, 0), (2, 1, 1)])
+def test_culled_lattice_surfaces_have_no_holes(gl, normal):
+    """Lattice surfaces facing oblique directions, seen along their normal, interior particles
+    culled: every pixel inside the silhouette must see the front layers, not through the body
+    (with six face neighbours as the cull rule, the (2, 1, 0) surface shows holes)."""
+    from render.camera import Camera, look_at, perspective
+    from render.splat_shapes import interior_mask
+
+    s = 0.004
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    g = np.stack(np.meshgrid(*[np.arange(16)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    g = g[g @ n <= 12.7]  # a staircase surface
+    x = ((g + 0.5) * s).astype("f4")  # particles at their cell centres
+    keep = ~interior_mask(x, s)
+    assert keep.sum() < 0.9 * len(x)  # the cull does cull
+    radius = 1.6 * s / 2  # the default render radius at this spacing
+    splats = SplatSet(x[keep], np.full(keep.sum(), radius, "f4"), np.ones((keep.sum(), 3), "f4"))
+    centre = x.mean(0)
+    centre = centre + n * ((12.7 + 0.5 * n.sum()) * s - centre @ n)  # on the surface plane
+    cam = Camera(look_at(centre + 0.3 * n, centre), perspective(4.0, 1.0, 0.05, 2.0), 160, 160, False, 4.0)
+    core = render_depth(gl, splats, cam)[40:120, 40:120]  # well inside the silhouette
+    assert (core > 0).all()
+    assert (core - core.min() > 4 * s).sum() == 0  # no pixel sees deeper than the first layers
