@@ -17,6 +17,7 @@ class KeyLight:
     shadow: bool
     shadow_resolution: int
     shadow_bias: float  # particle radii
+    shadow_normal_offset: float  # particle radii
     shadow_strength: float
 
 
@@ -49,7 +50,7 @@ def scene_lights(spec, heat_sources=()) -> LightRig:
     k = spec.key_light
     d = np.asarray(k.direction, float)
     key = KeyLight(d / np.linalg.norm(d), np.asarray(k.color) * k.intensity, k.shadow, k.shadow_resolution,
-                   k.shadow_bias, k.shadow_strength)
+                   k.shadow_bias, k.shadow_normal_offset, k.shadow_strength)
     points = [PointLight(p.name, np.asarray(p.position, float), np.asarray(p.color) * p.intensity, p.translucent)
               for p in spec.lights]
     flame_defaults = {"light_color": (1.0, 0.72, 0.38), "light_intensity": 0.003}

@@ -40,6 +40,9 @@ class KeyLightSpec(_Spec):
     shadow_resolution: Annotated[int, Field(ge=64, le=8192)] = 1024
     shadow_bias: NonNegative = 1.5  # in particle radii: receivers this close to the occluder stay lit
     shadow_strength: Annotated[float, Field(ge=0, le=1)] = 0.85  # 1: shadowed areas get no key light
+    # in particle radii: receivers (the smoothed surface) look up the map this far out along their
+    # normal, clear of the raw splats' bumps that would shadow them in dots (normal-offset shadows)
+    shadow_normal_offset: NonNegative = 1.0
 
 
 class PointLightSpec(_Spec):

@@ -34,6 +34,7 @@ class ShadingPass:
             "u_tan_half": camera.tan_half_fov, "u_view_inv": np.linalg.inv(view),
             "u_key_dir": view[:3, :3] @ lights.key.direction, "u_key_radiance": lights.key.radiance,
             "u_shadow_on": shadow is not None, "u_shadow_bias": lights.key.shadow_bias * particle_radius,
+            "u_shadow_normal_offset": lights.key.shadow_normal_offset * particle_radius,
             "u_shadow_strength": lights.key.shadow_strength,
             "u_point_count": len(lights.points),
             "u_ior": sh.ior, "u_specular": sh.specular, "u_shininess": sh.shininess,

@@ -24,6 +24,7 @@ uniform sampler2D u_shadow_map;     // eye depth seen from the key light, 0 = no
 uniform mat4 u_shadow_view;
 uniform mat4 u_shadow_proj;
 uniform float u_shadow_bias;        // m
+uniform float u_shadow_normal_offset; // m: receivers look up the map this far out along their normal
 uniform float u_shadow_strength;
 
 #define MAX_POINT_LIGHTS 4
@@ -58,8 +59,12 @@ layout(location = 0) out vec4 out_color;
 const float PI = 3.14159265;
 const float GOLDEN_ANGLE = 2.39996323;
 
-float key_visibility(vec3 world) {
+// Normal-offset lookup (Holbert 2011): the receiver is the smoothed surface, the shadow map holds
+// the raw splats, whose bumps stand out of it; seen from a light nearly along a column of splats
+// the smoothed point lies inside them and would shadow itself in dots, one per particle layer.
+float key_visibility(vec3 world, vec3 normal_view) {
     if (!u_shadow_on) return 1.0;
+    world += mat3(u_view_inv) * normal_view * u_shadow_normal_offset;
     vec4 lv = u_shadow_view * vec4(world, 1.0);
     vec4 clip = u_shadow_proj * lv;
     vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
@@ -127,7 +132,7 @@ vec3 shade_opaque(ivec2 p) {
     vec3 albedo = texelFetch(u_opaque_albedo, p, 0).rgb;
     vec3 world = (u_view_inv * vec4(pos, 1.0)).xyz;
     vec3 diffuse, specular;
-    direct_light(pos, n, normalize(-pos), key_visibility(world), diffuse, specular);
+    direct_light(pos, n, normalize(-pos), key_visibility(world, n), diffuse, specular);
     return albedo * diffuse;
 }
 
@@ -149,7 +154,7 @@ void main() {
     float thickness = texture(u_thickness, v_uv).r;
 
     vec3 diffuse, specular;
-    direct_light(pos, n, v, key_visibility(world), diffuse, specular);
+    direct_light(pos, n, v, key_visibility(world, n), diffuse, specular);
     vec3 transmit = exp(-u_absorption * thickness);
     vec3 body = behind * transmit + tint * diffuse * (1.0 - transmit) + tint * translucency(world);
     float F = fresnel_schlick(dot(n, v), fresnel_f0(u_ior));

@@ -88,3 +88,39 @@ def test_gpu_srgb_encode_matches_the_cpu_transfer_curve(gl, case_arrays):
     diff = np.abs(gpu - cpu)
     assert diff.max() <= 1 and (diff > 0).mean() < 0.01  # float32 pow may round the last level apart
     assert len(np.unique(cpu)) > 50  # a real image, not a flat one
+
+
+def _lattice_cylinder():
+    s = 0.0025
+    g = cases.grid((-0.014, 0.013, -0.014), (0.014, 0.063, 0.014), s)
+    body = cases.particles(g[np.hypot(g[:, 0], g[:, 2]) <= 0.014], phase=0, temperature_c=20.0)
+    body["mass"][:] = cases.RHO * s ** 3
+    body["radius"][:] = s / 2
+    body["h"][:] = 2 * s
+    return body
+
+
+@pytest.mark.parametrize("offset", [0.0, None])
+def test_convex_lattice_body_does_not_shadow_itself_unless_the_offset_is_off(gl, offset):
+    """A lattice-seeded cylinder (the candle) is convex: with the key light's shadow on it must look
+    as with the shadow off. Without the normal offset the smoothed surface lies inside the raw
+    splats that the shadow map holds, and shadows itself in dots along the lattice columns."""
+    from pipeline.shot.render import RenderSpec
+
+    body = _lattice_cylinder()
+
+    def lum(**key):
+        spec = RenderSpec.model_validate({"resolution": (320, 240), "colliders": {"mode": "none"},
+                                          "camera": {"position": (0.0, 0.07, 0.16), "look_at": (0.0, 0.04, 0.0),
+                                                     "fov_deg": 30.0},
+                                          "translucency": {"enabled": False}, "key_light": key})
+        result = render_arrays(gl, body, spec)
+        return result.beauty().mean(2), result.aovs()["depth"] > 0
+
+    free, on_body = lum(shadow=False)
+    shadowed, _ = lum() if offset is None else lum(shadow_normal_offset=offset)
+    self_shadowed = ((free - shadowed)[on_body] > 0.02).mean()
+    if offset is None:  # the default offset
+        assert self_shadowed == 0.0
+    else:  # the check can see the dots
+        assert self_shadowed > 0.05
