@@ -1,7 +1,7 @@
 """`tallow bench render`: N particles at 1280x720 through every pass, time per frame per pass.
 
 The scene is synthetic (no solver): a jittered block of liquid wax slumping on a plate, warm on
-one side and cold on the other, with a flame light behind (translucent shadow map on). Every splat
+one side and cold on the other, with a flame light behind (translucent shadow map on, its flame drawn). Every splat
 shape is timed; its pre-render step (radii, ellipsoids from the cache arrays) is a CPU row of its
 own. Prints a table, writes render_bench.json and render_bench.png under --out."""
 
@@ -54,7 +54,8 @@ def bench_spec(shape: str, extent: float) -> RenderSpec:
         "resolution": RESOLUTION, "splats": {"shape": shape}, "colliders": {"mode": "mesh"},
         "camera": {"position": (0.0, 1.2 * extent, 2.6 * extent), "look_at": (0.0, 0.1 * extent, 0.0),
                    "fov_deg": 40.0},
-        "lights": ({"name": "flame", "position": (0.3 * extent, 0.6 * extent, -1.4 * extent), "intensity": 0.05},),
+        "lights": ({"name": "flame", "position": (0.3 * extent, 0.6 * extent, -1.4 * extent), "intensity": 0.05,
+                    "flame": True},),
     })
 
 

@@ -14,6 +14,7 @@ from .gpu import Target
 from .lights import LightRig
 from .passes.colliders import ColliderGeometry, CollidersPass, MeshGeometry, colliders_target
 from .passes.encode import EncodePass, srgb8_target
+from .passes.flame import FlamePass
 from .passes.normals import NormalsPass, normals_target
 from .passes.shading import ShadingPass, beauty_target
 from .passes.shadow_map import ShadowMapPass, shadow_target
@@ -25,7 +26,7 @@ from .passes.translucent_shadow_map import TranslucentShadowMapPass, tsm_target
 from .scene import SceneFrame
 
 PASS_ORDER = ("upload", "colliders", "depth", "thickness", "smoothing", "normals", "shadow_map",
-              "translucent_shadow_map", "shading")
+              "translucent_shadow_map", "shading", "flame")
 
 
 @dataclass
@@ -75,6 +76,7 @@ class Renderer:
         self.normals = NormalsPass(gl)
         self.shading = ShadingPass(gl)
         self.encode = EncodePass(gl)
+        self.flame = FlamePass(gl)
         ctx, size = self.ctx, self.size
         self.targets = {"depth": depth_target(ctx, size), "smooth_spare": smoothing_target(ctx, size),
                         "thickness": thickness_target(ctx, self.thickness_size),
@@ -142,6 +144,9 @@ class Renderer:
                       "u_opaque_normal": T["colliders"]["normal"], "u_opaque_albedo": T["colliders"]["albedo"]}
             self._timed(t, "shading", lambda: self.shading.run(inputs, camera, lights, spec, shadow, tsm, radius,
                                                                T["beauty"]))
+            if lights.flames and spec.flame.enabled:
+                self._timed(t, "flame", lambda: self.flame.run(lights.flames, camera, spec, smoothed["depth"],
+                                                               T["colliders"]["depth"], T["beauty"]))
         finally:
             fluid.release()
             if surface is not fluid:

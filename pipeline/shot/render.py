@@ -53,6 +53,23 @@ class PointLightSpec(_Spec):
     color: Color = (1.0, 0.72, 0.38)
     intensity: NonNegative = 0.003  # radiant intensity: irradiance at 1 m (W/m² scale of the key light)
     translucent: bool = True
+    flame: bool = False  # draw a flame at it ([render.flame]); heat sources are always flames
+
+
+class FlameSpec(_Spec):
+    """Flames at flame lights: an emissive teardrop billboard, upright and turned to the camera,
+    centred on the light, hidden by whatever lies in front of it, with a soft glow around."""
+
+    enabled: bool = True
+    height: Positive = 0.02  # m, the luminous teardrop, tip to base
+    width: Positive = 0.007  # m, at its widest
+    taper: Annotated[float, Field(ge=0, lt=1)] = 0.6  # how much narrower the upper half gets at the tip
+    core_color: Color = (1.0, 0.86, 0.55)
+    edge_color: Color = (1.0, 0.42, 0.10)
+    base_color: Color = (0.25, 0.35, 1.0)  # the blue zone at the bottom edge
+    radiance: NonNegative = 4.0  # the core's emitted radiance (linear, before exposure; above 1 it saturates)
+    glow: NonNegative = 0.08  # radiance of the glow at the centre
+    glow_radius: Positive = 0.015  # m: the glow falls off as exp(-(d / glow_radius)^2)
 
 
 class SplatSpec(_Spec):
@@ -145,6 +162,7 @@ class RenderSpec(_Spec):
     # Local lights. The shot's heat sources (flames) join this list as translucent lights once the
     # shot has them: see render.lights.scene_lights.
     lights: tuple[PointLightSpec, ...] = ()
+    flame: FlameSpec = FlameSpec()
     splats: SplatSpec = SplatSpec()
     smoothing: SmoothingSpec = SmoothingSpec()
     shading: ShadingSpec = ShadingSpec()

@@ -1,6 +1,6 @@
 """Passes 1-2: particle depth as ray-cast splats (Green 2010; seed §3.6.1-3.6.2).
 
-Spheres: impostor quads whose fragments intersect the sphere and write `gl_FragDepth`, radius by
+Spheres: impostor point sprites whose fragments intersect the sphere and write `gl_FragDepth`, radius by
 mass / split level (seed fig. 23). Ellipsoids: the same with the ray intersecting
 {x : |M^-1 (x - c)| = 1}, M's columns the semi-axes (seed figs. 24-25; Yu & Turk 2010).
 Output: eye depth (positive metres, 0 where nothing) and the hardware depth buffer.

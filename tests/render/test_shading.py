@@ -124,3 +124,52 @@ def test_convex_lattice_body_does_not_shadow_itself_unless_the_offset_is_off(gl,
         assert self_shadowed == 0.0
     else:  # the check can see the dots
         assert self_shadowed > 0.05
+
+
+def _flame_render(gl, arrays, light, **flame):
+    spec = cases.case_spec("hot_cold_pair", lights=({"name": "f", **light},), flame=flame,
+                           translucency={"enabled": False})
+    result = render_arrays(gl, arrays, spec, melt_by_object=cases.MELT_C, collider_objects={1})
+    return result.beauty(), result.aovs()["depth"], spec
+
+
+def test_flame_is_drawn_upright_at_a_flame_light_only(gl, case_arrays):
+    arrays = case_arrays["hot_cold_pair"]
+    above = {"position": (0.0, 0.04, 0.0)}  # between and above the two balls, against the background
+    lit, _, spec = _flame_render(gl, arrays, {**above, "flame": True}, glow=0.0)
+    plain, _, _ = _flame_render(gl, arrays, {**above, "flame": False})
+    off, _, _ = _flame_render(gl, arrays, {**above, "flame": True}, enabled=False)
+    assert np.array_equal(plain, off)  # flame = false and [render.flame] enabled = false draw nothing
+    added = (lit - plain).sum(2)
+    assert added.min() >= 0  # it only adds light
+    bright = added > 0.5
+    assert bright.sum() > 10
+    rows, cols = np.nonzero(bright)
+    assert np.ptp(rows) > 1.8 * np.ptp(cols)  # taller than wide: a flame, not a dot
+    h, w = added.shape
+    assert abs(cols.mean() - (w - 1) / 2) < 2  # at the light: x = 0 is the image centre column
+    assert added[:, : w // 8].max() == 0 and added[:, -w // 8:].max() == 0  # nothing far from it
+    glowing, _, _ = _flame_render(gl, arrays, {**above, "flame": True})
+    assert ((glowing - lit).sum(2) > 0).sum() > 4 * bright.sum()  # the glow reaches around it
+
+
+def test_flame_behind_the_wax_is_hidden_by_it(gl, case_arrays):
+    arrays = case_arrays["hot_cold_pair"]
+    behind = {"position": (0.018, 0.014, -0.03)}  # straight behind the hot ball, seen from the camera
+    lit, depth, _ = _flame_render(gl, arrays, {**behind, "flame": True}, glow=0.0, height=0.05)
+    plain, _, _ = _flame_render(gl, arrays, {**behind, "flame": False})
+    added = (lit - plain).sum(2)
+    assert added[depth > 0].max() == 0  # no flame pixel over the wax in front of it
+    assert (added > 0.5).sum() > 0  # its tip still shows above the ball
+
+
+def test_heat_sources_become_flame_lights():
+    from types import SimpleNamespace
+
+    from pipeline.shot.render import RenderSpec
+    from render.lights import scene_lights
+
+    spec = RenderSpec.model_validate({"lights": ({"name": "lamp", "position": (0, 1, 0)},)})
+    rig = scene_lights(spec, (SimpleNamespace(name="wick", position=(0.0, 0.07, 0.0)),))
+    assert [p.name for p in rig.flames] == ["wick"]
+    assert [p.name for p in rig.points] == ["lamp", "wick"]
