@@ -1,7 +1,7 @@
 """`tallow bench render`: N particles at 1280x720 through every pass, time per frame per pass.
 
 The scene is synthetic (no solver): a jittered block of liquid wax slumping on a plate, warm on
-one side and cold on the other, with a flame light behind (translucent shadow map on). Every splat
+one side and cold on the other, with a flame light behind (translucent shadow map on, its flame drawn). Every splat
 shape is timed; its pre-render step (radii, ellipsoids from the cache arrays) is a CPU row of its
 own. Prints a table, writes render_bench.json and render_bench.png under --out."""
 
@@ -21,7 +21,7 @@ from .camera import view_camera
 from .collider_meshes import shape_mesh
 from .context import create_context
 from .lights import scene_lights
-from .output import to_8bit, write_png
+from .output import write_png
 from .renderer import PASS_ORDER, Renderer
 from .scene import build_scene
 
@@ -54,7 +54,8 @@ def bench_spec(shape: str, extent: float) -> RenderSpec:
         "resolution": RESOLUTION, "splats": {"shape": shape}, "colliders": {"mode": "mesh"},
         "camera": {"position": (0.0, 1.2 * extent, 2.6 * extent), "look_at": (0.0, 0.1 * extent, 0.0),
                    "fov_deg": 40.0},
-        "lights": ({"name": "flame", "position": (0.3 * extent, 0.6 * extent, -1.4 * extent), "intensity": 0.05},),
+        "lights": ({"name": "flame", "position": (0.3 * extent, 0.6 * extent, -1.4 * extent), "intensity": 0.05,
+                    "flame": True},),
     })
 
 
@@ -71,15 +72,12 @@ def run_shape(gl, arrays, shape: str, meshes, frames: int, out: Path) -> dict:
             camera = view_camera(spec.camera, spec.resolution, scene.bounds())
             result = renderer.render(scene, camera, scene_lights(spec))
             t2 = time.perf_counter()
-            beauty = result.beauty()
+            srgb = result.beauty_srgb8()  # what a PNG frame stores: sRGB encoded on the GPU, 8-bit readback
             t3 = time.perf_counter()
-            to_8bit(beauty)
-            t4 = time.perf_counter()
             if i == 0:
-                write_png(out / f"render_bench_{shape}.png", beauty)
+                write_png(out / f"render_bench_{shape}.png", srgb)
                 continue  # warm-up: shader compilation and JIT
-            rows.append({"pre_render": t1 - t0, **result.timings, "readback": t3 - t2, "encode": t4 - t3,
-                         "frame": t4 - t0})
+            rows.append({"pre_render": t1 - t0, **result.timings, "readback": t3 - t2, "frame": t3 - t0})
     finally:
         renderer.release()
     return {k: float(np.median([r.get(k, 0.0) for r in rows])) for k in rows[0]}
@@ -95,7 +93,7 @@ def run_cli(args) -> int:
                                 max=(1.5 * extent, 0.0, 1.5 * extent)), "plate")
     shapes = [s for s in SHAPES if s in os.environ.get("TALLOW_BENCH_SHAPES", ",".join(SHAPES)).split(",")]
     results = {shape: run_shape(gl, arrays, shape, [plate], FRAMES, out) for shape in shapes}
-    columns = ["pre_render", *PASS_ORDER, "readback", "encode", "frame"]
+    columns = ["pre_render", *PASS_ORDER, "readback", "frame"]
     report = {"particles": len(arrays["position"]), "resolution": list(RESOLUTION), "gl": gl.describe(),
               "cpu_count": os.cpu_count(), "frames_timed": FRAMES, "goal_s": GOAL_S,
               "seconds": results}

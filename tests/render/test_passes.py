@@ -53,6 +53,37 @@ def test_radius_grows_the_footprint(gl):
     assert (big > 0).sum() == pytest.approx(4 * (small > 0).sum(), rel=0.1)
 
 
+@pytest.mark.parametrize("kind", ["sphere", "ellipsoid"])
+def test_splat_centred_off_screen_still_draws_its_visible_part(gl, kind):
+    """Point sprites are clipped by their centre: the guard band must keep the visible part."""
+    cam = straight_camera()
+    d, r = 1.0, 0.06
+    x_edge = d * cam.tan_half_fov[0]  # the left image edge at depth d
+    c = np.array([[-x_edge - 0.5 * r, 0.0, -d]], "f4")  # centre half a radius beyond the edge
+    axes = None if kind == "sphere" else (np.eye(3) * r)[None].astype("f4")
+    depth = render_depth(gl, SplatSet(c, np.array([r], "f4"), np.ones((1, 3), "f4"), axes))
+    covered = depth > 0
+    assert covered[:, 0].any() and not covered[:, -1].any()
+    px_per_m = cam.width / (2 * x_edge)
+    assert covered.any(axis=0).sum() == pytest.approx(0.5 * r * px_per_m, abs=1.5)  # half a radius shows
+
+
+def test_sprite_footprint_covers_the_whole_sphere_off_axis(gl):
+    """Near the image corner a sphere's silhouette is an ellipse larger than r: nothing is cut."""
+    cam = straight_camera()
+    d, r = 0.6, 0.05
+    tx, ty = cam.tan_half_fov
+    c = np.array([[0.7 * d * tx, 0.7 * d * ty, -d]], "f4")
+    depth = render_depth(gl, SplatSet(c, np.array([r], "f4"), np.ones((1, 3), "f4")))
+    h, w = depth.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    ray = np.stack([((xs + 0.5) / w * 2 - 1) * tx, (1 - (ys + 0.5) / h * 2) * ty, -np.ones((h, w))], -1)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    miss2 = np.sum(c[0] ** 2) - np.einsum("hwk,k->hw", ray, c[0]) ** 2  # squared ray-centre distance
+    inside = miss2 < (r * r) * 0.98  # clearly inside the silhouette
+    assert inside.sum() > 50 and (depth[inside] > 0).all()
+
+
 # ---------------------------------------------------------------- pass 2: ellipsoids
 def test_flat_sheet_gives_constant_depth(gl):
     depth = render_depth(gl, flat_ellipsoid_sheet(depth=1.0, radius=0.05, half=0.5))
@@ -173,3 +204,28 @@ def test_normals_of_a_plane_are_its_normal(gl, tilt_deg):
     assert np.allclose(-p[..., 2], z, rtol=1e-6)
     src.release()
     target.release()
+
+
+@pytest.mark.parametrize("normal", [(1, 1, 1), (2, 1, 0), (2, 1, 1)])
+def test_culled_lattice_surfaces_have_no_holes(gl, normal):
+    """Lattice surfaces facing oblique directions, seen along their normal, interior particles
+    culled: every pixel inside the silhouette must see the front layers, not through the body
+    (with six face neighbours as the cull rule, the (2, 1, 0) surface shows holes)."""
+    from render.camera import Camera, look_at, perspective
+    from render.splat_shapes import interior_mask
+
+    s = 0.004
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    g = np.stack(np.meshgrid(*[np.arange(16)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    g = g[g @ n <= 12.7]  # a staircase surface
+    x = ((g + 0.5) * s).astype("f4")  # particles at their cell centres
+    keep = ~interior_mask(x, s)
+    assert keep.sum() < 0.9 * len(x)  # the cull does cull
+    radius = 1.6 * s / 2  # the default render radius at this spacing
+    splats = SplatSet(x[keep], np.full(keep.sum(), radius, "f4"), np.ones((keep.sum(), 3), "f4"))
+    centre = x.mean(0)
+    centre = centre + n * ((12.7 + 0.5 * n.sum()) * s - centre @ n)  # on the surface plane
+    cam = Camera(look_at(centre + 0.3 * n, centre), perspective(4.0, 1.0, 0.05, 2.0), 160, 160, False, 4.0)
+    core = render_depth(gl, splats, cam)[40:120, 40:120]  # well inside the silhouette
+    assert (core > 0).all()
+    assert (core - core.min() > 4 * s).sum() == 0  # no pixel sees deeper than the first layers

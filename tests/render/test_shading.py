@@ -75,3 +75,101 @@ def test_box_collider_mesh_is_opaque_at_its_face(gl):
     beauty = result.beauty()
     assert not np.allclose(beauty[h // 2, w // 2], spec.background)
     assert np.allclose(beauty[0, 0], spec.background, atol=1e-6)  # the corner sees the background
+
+
+def test_gpu_srgb_encode_matches_the_cpu_transfer_curve(gl, case_arrays):
+    """PNG frames take the GPU-encoded 8-bit beauty; it must equal render.output.to_8bit."""
+    from render.output import to_8bit
+
+    result = render_arrays(gl, case_arrays["hot_cold_pair"], cases.case_spec("hot_cold_pair"),
+                           melt_by_object=cases.MELT_C, collider_objects={1})
+    gpu, cpu = result.beauty_srgb8().astype(int), to_8bit(result.beauty()).astype(int)
+    assert gpu.shape == cpu.shape and gpu.dtype == cpu.dtype
+    diff = np.abs(gpu - cpu)
+    assert diff.max() <= 1 and (diff > 0).mean() < 0.01  # float32 pow may round the last level apart
+    assert len(np.unique(cpu)) > 50  # a real image, not a flat one
+
+
+def _lattice_cylinder():
+    s = 0.0025
+    g = cases.grid((-0.014, 0.013, -0.014), (0.014, 0.063, 0.014), s)
+    body = cases.particles(g[np.hypot(g[:, 0], g[:, 2]) <= 0.014], phase=0, temperature_c=20.0)
+    body["mass"][:] = cases.RHO * s ** 3
+    body["radius"][:] = s / 2
+    body["h"][:] = 2 * s
+    return body
+
+
+@pytest.mark.parametrize("offset", [0.0, None])
+def test_convex_lattice_body_does_not_shadow_itself_unless_the_offset_is_off(gl, offset):
+    """A lattice-seeded cylinder (the candle) is convex: with the key light's shadow on it must look
+    as with the shadow off. Without the normal offset the smoothed surface lies inside the raw
+    splats that the shadow map holds, and shadows itself in dots along the lattice columns."""
+    from pipeline.shot.render import RenderSpec
+
+    body = _lattice_cylinder()
+
+    def lum(**key):
+        spec = RenderSpec.model_validate({"resolution": (320, 240), "colliders": {"mode": "none"},
+                                          "camera": {"position": (0.0, 0.07, 0.16), "look_at": (0.0, 0.04, 0.0),
+                                                     "fov_deg": 30.0},
+                                          "translucency": {"enabled": False}, "key_light": key})
+        result = render_arrays(gl, body, spec)
+        return result.beauty().mean(2), result.aovs()["depth"] > 0
+
+    free, on_body = lum(shadow=False)
+    shadowed, _ = lum() if offset is None else lum(shadow_normal_offset=offset)
+    self_shadowed = ((free - shadowed)[on_body] > 0.02).mean()
+    if offset is None:  # the default offset
+        assert self_shadowed == 0.0
+    else:  # the check can see the dots
+        assert self_shadowed > 0.05
+
+
+def _flame_render(gl, arrays, light, **flame):
+    spec = cases.case_spec("hot_cold_pair", lights=({"name": "f", **light},), flame=flame,
+                           translucency={"enabled": False})
+    result = render_arrays(gl, arrays, spec, melt_by_object=cases.MELT_C, collider_objects={1})
+    return result.beauty(), result.aovs()["depth"], spec
+
+
+def test_flame_is_drawn_upright_at_a_flame_light_only(gl, case_arrays):
+    arrays = case_arrays["hot_cold_pair"]
+    above = {"position": (0.0, 0.04, 0.0)}  # between and above the two balls, against the background
+    lit, _, spec = _flame_render(gl, arrays, {**above, "flame": True}, glow=0.0)
+    plain, _, _ = _flame_render(gl, arrays, {**above, "flame": False})
+    off, _, _ = _flame_render(gl, arrays, {**above, "flame": True}, enabled=False)
+    assert np.array_equal(plain, off)  # flame = false and [render.flame] enabled = false draw nothing
+    added = (lit - plain).sum(2)
+    assert added.min() >= 0  # it only adds light
+    bright = added > 0.5
+    assert bright.sum() > 10
+    rows, cols = np.nonzero(bright)
+    assert np.ptp(rows) > 1.8 * np.ptp(cols)  # taller than wide: a flame, not a dot
+    h, w = added.shape
+    assert abs(cols.mean() - (w - 1) / 2) < 2  # at the light: x = 0 is the image centre column
+    assert added[:, : w // 8].max() == 0 and added[:, -w // 8:].max() == 0  # nothing far from it
+    glowing, _, _ = _flame_render(gl, arrays, {**above, "flame": True})
+    assert ((glowing - lit).sum(2) > 0).sum() > 4 * bright.sum()  # the glow reaches around it
+
+
+def test_flame_behind_the_wax_is_hidden_by_it(gl, case_arrays):
+    arrays = case_arrays["hot_cold_pair"]
+    behind = {"position": (0.018, 0.014, -0.03)}  # straight behind the hot ball, seen from the camera
+    lit, depth, _ = _flame_render(gl, arrays, {**behind, "flame": True}, glow=0.0, height=0.05)
+    plain, _, _ = _flame_render(gl, arrays, {**behind, "flame": False})
+    added = (lit - plain).sum(2)
+    assert added[depth > 0].max() == 0  # no flame pixel over the wax in front of it
+    assert (added > 0.5).sum() > 0  # its tip still shows above the ball
+
+
+def test_heat_sources_become_flame_lights():
+    from types import SimpleNamespace
+
+    from pipeline.shot.render import RenderSpec
+    from render.lights import scene_lights
+
+    spec = RenderSpec.model_validate({"lights": ({"name": "lamp", "position": (0, 1, 0)},)})
+    rig = scene_lights(spec, (SimpleNamespace(name="wick", position=(0.0, 0.07, 0.0)),))
+    assert [p.name for p in rig.flames] == ["wick"]
+    assert [p.name for p in rig.points] == ["lamp", "wick"]
