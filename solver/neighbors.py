@@ -13,10 +13,6 @@ import taichi as ti
 
 SCAN_BLOCK = 4096  # cells per block of the two-level prefix sum
 
-# a list-building particle's running state: neighbours found, and the visitor's sum
-Tally = ti.types.struct(count=ti.i32, acc=ti.f32)
-
-
 class NeighborOverflow(RuntimeError):
     pass
 
@@ -163,22 +159,39 @@ class NeighborGrid:
                 self.sorted_h[k] = self.state.h[self.sorted[k]]
 
     @ti.func
-    def _append(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32, visitor: ti.template(),
-                tally: Tally) -> Tally:
-        """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list (and the visitor)."""
+    def _append(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32, count: ti.i32) -> ti.i32:
+        """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list. Branch-free:
+        every candidate is written to the next slot and the slot advances only when it is a
+        neighbour (the accept test is unpredictable once the flow is disordered)."""
         for k in range(k0, k1):
             j = self.sorted[k]
-            if j != i:
-                d = self.offset(xi, self.sorted_position[k])
-                hij = hi
-                if ti.static(not self.uniform_h):
-                    hij = ti.max(hi, self.sorted_h[k])
-                if d.dot(d) < hij * hij:
-                    if tally.count < self.max_neighbors:
-                        self.neighbors[i, tally.count] = j
-                        tally.acc = visitor.pair(i, j, tally.count, d, hi, tally.acc)
-                    tally.count += 1
-        return tally
+            d = self.offset(xi, self.sorted_position[k])
+            hij = hi
+            if ti.static(not self.uniform_h):
+                hij = ti.max(hi, self.sorted_h[k])
+            self.neighbors[i, ti.min(count, self.max_neighbors - 1)] = j
+            count += ti.cast(d.dot(d) < hij * hij, ti.i32) * ti.cast(j != i, ti.i32)
+        return count
+
+    @ti.func
+    def _column(self, c: ti.math.ivec3, d: ti.template(), z0: ti.i32, z1: ti.i32) -> ti.math.ivec2:
+        """The sorted range of cells z0..z1 in the column (c.x + d.x, c.y + d.y); empty outside a
+        closed axis."""
+        cx, cy = c[0] + d[0], c[1] + d[1]
+        out = ti.math.ivec2(0, 0)
+        inside = True
+        if ti.static(self.periodic[0]):
+            cx = (cx + self.dims[0]) % self.dims[0]
+        elif cx < 0 or cx >= self.dims[0]:
+            inside = False
+        if ti.static(self.periodic[1]):
+            cy = (cy + self.dims[1]) % self.dims[1]
+        elif cy < 0 or cy >= self.dims[1]:
+            inside = False
+        if inside:
+            out = ti.math.ivec2(self.cell_start[self.flat(ti.math.ivec3(cx, cy, z0))],
+                                self.cell_start[self.flat(ti.math.ivec3(cx, cy, z1)) + 1])
+        return out
 
     @ti.kernel
     def _lists(self, visitor: ti.template()):
@@ -188,39 +201,63 @@ class NeighborGrid:
             xi = s.position[i]
             hi = s.h[i]
             ci = self.cell_coord(xi)
-            tally = Tally(count=0, acc=visitor.begin(i))
+            count = 0
             for d in ti.static(ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))):
-                cx, cy = ci[0] + d[0], ci[1] + d[1]
-                inside = True
-                if ti.static(self.periodic[0]):
-                    cx = (cx + self.dims[0]) % self.dims[0]
-                elif cx < 0 or cx >= self.dims[0]:
-                    inside = False
-                if ti.static(self.periodic[1]):
-                    cy = (cy + self.dims[1]) % self.dims[1]
-                elif cy < 0 or cy >= self.dims[1]:
-                    inside = False
-                if inside:
-                    if ti.static(self.periodic[2]):  # wrapped z: separate cells
-                        for dz in ti.static(range(-self.reach, self.reach + 1)):
-                            f = self.flat(ti.math.ivec3(cx, cy, (ci[2] + dz + self.dims[2]) % self.dims[2]))
-                            tally = self._append(i, xi, hi, self.cell_start[f], self.cell_start[f + 1], visitor, tally)
-                    else:  # the column's z-cells within the support are contiguous in the sorted order
-                        z0 = ti.max(ci[2] - self.reach, 0)
-                        z1 = ti.min(ci[2] + self.reach, self.dims[2] - 1)
-                        f0 = self.flat(ti.math.ivec3(cx, cy, z0))
-                        f1 = self.flat(ti.math.ivec3(cx, cy, z1))
-                        tally = self._append(i, xi, hi, self.cell_start[f0], self.cell_start[f1 + 1], visitor, tally)
-            count = tally.count
+                if ti.static(self.periodic[2]):  # wrapped z: the column's cells one by one
+                    for dz in ti.static(range(-self.reach, self.reach + 1)):
+                        z = (ci[2] + dz + self.dims[2]) % self.dims[2]
+                        r = self._column(ci, d, z, z)
+                        count = self._append(i, xi, hi, r[0], r[1], count)
+                else:  # the column's z-cells are contiguous in the sorted order
+                    r = self._column(ci, d, ti.max(ci[2] - self.reach, 0), ti.min(ci[2] + self.reach, self.dims[2] - 1))
+                    count = self._append(i, xi, hi, r[0], r[1], count)
             if count > self.max_neighbors:
                 ti.atomic_max(self.overflow[None], count)
                 count = self.max_neighbors
             self.neighbor_count[i] = count
-            visitor.end(i, count, tally.acc)
+            # the visitor walks the finished list while it is hot (the density pass)
+            acc = visitor.begin(i)
+            for n in range(count):
+                j = self.neighbors[i, n]
+                acc = visitor.pair(i, j, n, self.offset(xi, s.position[j]), hi, acc)
+            visitor.end(i, count, acc)
+
+    @ti.func
+    def occupied(self, x: ti.math.vec3, radius: ti.f32, exclude: ti.i32) -> ti.i32:
+        """1 when a particle other than `exclude` lies within `radius` of the point x (x need not be
+        a particle; used for the air-ghost test), else 0. Reads the cells of the last build."""
+        lo = self.cell_coord(x - radius)
+        hi = self.cell_coord(x + radius)
+        found = 0
+        for a in ti.static(range(3)):  # wrapped indices: walk the range through the seam
+            if ti.static(self.periodic[a]):
+                if hi[a] < lo[a]:
+                    hi[a] += self.dims[a]
+        cx = lo[0]
+        while cx <= hi[0] and found == 0:
+            cy = lo[1]
+            while cy <= hi[1] and found == 0:
+                cz = lo[2]
+                while cz <= hi[2] and found == 0:
+                    cz1 = cz
+                    if ti.static(not self.periodic[2]):
+                        cz1 = hi[2]  # the rest of the column is contiguous
+                    f0 = self.flat(ti.math.ivec3(cx % self.dims[0], cy % self.dims[1], cz % self.dims[2]))
+                    f1 = self.flat(ti.math.ivec3(cx % self.dims[0], cy % self.dims[1], cz1 % self.dims[2]))
+                    k = self.cell_start[f0]
+                    while k < self.cell_start[f1 + 1] and found == 0:
+                        d = self.offset(x, self.sorted_position[k])
+                        if d.dot(d) < radius * radius and self.sorted[k] != exclude:
+                            found = 1
+                        k += 1
+                    cz = cz1 + 1
+                cy += 1
+            cx += 1
+        return found
 
     def build(self, visitor=None) -> None:
-        """Cells, then every dynamic particle's list; `visitor` (begin/pair/end ti.funcs) sums over
-        each neighbour as it is found (the density pass, fused into the build)."""
+        """Cells, then every dynamic particle's list; `visitor` (begin/pair/end ti.funcs) then sums
+        over that particle's list in the same pass (the density, fused into the build)."""
         s = self.state
         self._count(s.n)
         self._scan_and_place(s.n)

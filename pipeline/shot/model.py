@@ -247,6 +247,9 @@ class GhostTerm(Spec):
 
     friction: Annotated[float, Field(ge=0, le=1)] = 0.5  # eq. 16 alpha, colliders may override
     air: bool = True  # air ghosts sampled above the free surface
+    # particles whose liquid + solid density sum is below this fraction of the rest density are
+    # near the free surface and get the air-ghost test (deeper ones have no air in their support)
+    air_below: Annotated[float, Field(gt=0, le=2)] = 0.995
 
 
 class XsphTerm(Spec):

@@ -84,7 +84,7 @@ class DensitySum:
         if s.phase[i] == LIQUID:
             rho = acc
             for t in ti.static(self.density_terms):
-                rho += t.density_extra(i)
+                rho += t.density_extra(i, acc)
             s.density[i] = rho
 
 
@@ -120,6 +120,13 @@ class SchemeBase:
                 acc = self.density_sum.pair(i, j, n, g.offset(s.position[i], s.position[j]), s.h[i], acc)
             self.density_sum.end(i, g.neighbor_count[i], acc)
 
+    @ti.func
+    def pair_grad(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32) -> ti.math.vec3:
+        """∇W_ij, symmetrised over the two kernel sizes (eq. 28): the one gradient that the pressure
+        and every force term of a pair share."""
+        s = self.ctx.state
+        return self.ctx.kernels.grad_sym(rij, r, s.h[i], s.h[j])
+
     # ------------------------------------------------------------ diagnosis
     @ti.kernel
     def term_accel_at(self, i: ti.i32, which: ti.template()) -> ti.math.vec3:
@@ -129,7 +136,8 @@ class SchemeBase:
         for n in range(g.neighbor_count[i]):
             j = g.neighbors[i, n]
             rij = g.offset(s.position[i], s.position[j])
-            a += which(i, j, rij, rij.norm())
+            r = rij.norm()
+            a += which(i, j, rij, r, self.pair_grad(i, j, rij, r))
         return a
 
     # ------------------------------------------------------------ integration

@@ -212,14 +212,14 @@ class Dfsph(SchemeBase):
 
     # ------------------------------------------------------------ forces (non-pressure)
     @ti.func
-    def pressure_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32) -> ti.math.vec3:
+    def pressure_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32, grad: ti.math.vec3) -> ti.math.vec3:
         """The last density solve's pressure acceleration from neighbour j (for diagnosis)."""
         s = self.ctx.state
         ki = self.kappa(i)
         kj = 0.0
         if s.phase[j] == LIQUID:
             kj = self.kappa(j)
-        return -self.volume(i, j) * (ki + kj) * self.grad(i, j, rij, r)
+        return -self.volume(i, j) * (ki + kj) * grad
 
     @ti.kernel
     def forces(self):
@@ -232,8 +232,9 @@ class Dfsph(SchemeBase):
                     j = g.neighbors[i, n]
                     rij = g.offset(s.position[i], s.position[j])
                     r = rij.norm()
+                    grad = self.pair_grad(i, j, rij, r)
                     for t in ti.static(self.force_terms):
-                        a += t.accel_pair(i, j, rij, r)
+                        a += t.accel_pair(i, j, rij, r, grad)
             s.accel[i] = a
 
     # ------------------------------------------------------------ the step

@@ -55,15 +55,14 @@ class Wcsph(SchemeBase):
 
     # ------------------------------------------------------------ forces
     @ti.func
-    def pressure_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32) -> ti.math.vec3:
-        s, k = self.ctx.state, self.ctx.kernels
+    def pressure_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32, grad: ti.math.vec3) -> ti.math.vec3:
+        s = self.ctx.state
         pi, rhoi = s.pressure[i], s.density[i]
         pj, rhoj, mj = s.pressure[j], s.density[j], s.mass[j]
         if s.phase[j] != LIQUID:
             mj = s.mass[i]
             if ti.static(not self.has_ghost):
                 pj, rhoj = pi, rhoi
-        grad = k.grad_sym(rij, r, s.h[i], s.h[j])
         return -(1.0 / rhoi) * (mj / rhoj) * (pi + pj) * grad
 
     @ti.kernel
@@ -77,9 +76,10 @@ class Wcsph(SchemeBase):
                     j = g.neighbors[i, n]
                     rij = g.offset(s.position[i], s.position[j])
                     r = rij.norm()
-                    a += self.pressure_pair(i, j, rij, r)
+                    grad = self.pair_grad(i, j, rij, r)  # once for the pressure and every term
+                    a += self.pressure_pair(i, j, rij, r, grad)
                     for t in ti.static(self.force_terms):
-                        a += t.accel_pair(i, j, rij, r)
+                        a += t.accel_pair(i, j, rij, r, grad)
             s.accel[i] = a
 
     def prime(self) -> None:

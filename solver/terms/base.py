@@ -2,9 +2,9 @@
 it needs, the stable time step it allows, and implements only the hooks it uses:
 
     begin_substep(dt)                 python, right after the neighbour build (heat: seed step 2)
-    density_extra(i) -> f32          added to ρ_i of liquid particles (ti.func)
+    density_extra(i, rho) -> f32     added to ρ_i of liquid particles, given their pair sum (ti.func)
     after_density()                   python, may launch kernels (e.g. solid density)
-    accel_pair(i, j, rij, r) -> vec3  acceleration on liquid i from neighbour j (ti.func)
+    accel_pair(i, j, rij, r, grad) -> vec3  acceleration on liquid i from neighbour j, ∇W_ij given (ti.func)
     after_velocity(dt)                python, may launch kernels (ghost velocity, XSPH)
     end_substep(dt)                   python, after the position update (phase change, splitting)
     dt_limit() -> (seconds, reason)   python
@@ -40,13 +40,13 @@ class Term:
     def end_substep(self, dt: float):
         pass
 
-    def density_extra(self, i):  # pragma: no cover
+    def density_extra(self, i, rho):  # pragma: no cover
         raise NotImplementedError
 
     def after_density(self):
         pass
 
-    def accel_pair(self, i, j, rij, r):  # pragma: no cover
+    def accel_pair(self, i, j, rij, r, grad):  # pragma: no cover
         raise NotImplementedError
 
     def after_velocity(self, dt: float):

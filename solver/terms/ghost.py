@@ -5,7 +5,10 @@
 2. Air ghosts: above the free surface, within the kernel support, the reflection of a neighbour
    through the liquid particle, x_g = 2 x_i − x_j, is an air ghost when no particle sits within
    half a spacing of it (seed fig. 8); it adds m_i W(|x_i − x_g|, h_i) to ρ_i, so free-surface
-   particles are not under-dense and do not cluster into a shell (seed fig. 7).
+   particles are not under-dense and do not cluster into a shell (seed fig. 7). Only particles
+   whose liquid + solid sum is below `air_below` ρ0 are near enough the surface to have air in
+   their support ([SB12] samples air ghosts outside the liquid only); interior particles, whose
+   reflections all land in the liquid, skip the test.
 3. Each solid particle takes the density (hence pressure) of its nearest liquid particle, making
    the pressure continuous across the boundary (no penetration, no separation).
 4. Ghost velocity of solid particles, seed eq. 16:  v_ghost = v_N^solid + α v_T^liquid, with the
@@ -33,28 +36,24 @@ class GhostSph(Term):
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
         self.air = bool(params.air)
+        self.air_below = float(params.air_below)
 
     # ------------------------------------------------------------ air ghosts (density hook)
     @ti.func
-    def density_extra(self, i: ti.i32) -> ti.f32:
+    def density_extra(self, i: ti.i32, rho: ti.f32) -> ti.f32:
+        """Air-ghost density of particle i, given its liquid + solid sum `rho`. Only particles near
+        the free surface (rho below `air_below` of the rest density: part of the support is air)
+        are tested, each reflection by a grid query for any particle within half a spacing."""
         extra = 0.0
         if ti.static(self.air):
             s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
-            xi, hi = s.position[i], s.h[i]
-            half = 0.5 * s.radius[i] * 2.0  # half a spacing (radius = spacing / 2)
-            count = g.neighbor_count[i]
-            for n in range(count):
-                j = g.neighbors[i, n]
-                rij = g.offset(xi, s.position[j])
-                r = rij.norm()
-                xg = xi + rij  # reflection of j through i
-                empty = True
-                for m in range(count):
-                    if empty:
-                        if g.offset(xg, s.position[g.neighbors[i, m]]).norm() < half:
-                            empty = False
-                if empty:
-                    extra += s.mass[i] * k.w(r, hi)
+            if rho < self.air_below * self.ctx.tables.rest_density[s.object[i]]:
+                xi, hi = s.position[i], s.h[i]
+                half = s.radius[i]  # half a spacing (radius = spacing / 2)
+                for n in range(g.neighbor_count[i]):
+                    rij = g.offset(xi, s.position[g.neighbors[i, n]])
+                    if g.occupied(g.wrap(xi + rij), half, i) == 0:  # the reflection of j through i is air
+                        extra += s.mass[i] * k.w(rij.norm(), hi)
         return extra
 
     # ------------------------------------------------------------ solid density from nearest liquid

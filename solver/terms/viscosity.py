@@ -68,7 +68,7 @@ class ExplicitViscosity(Term):
         return vj
 
     @ti.func
-    def accel_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32) -> ti.math.vec3:
+    def accel_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32, grad: ti.math.vec3) -> ti.math.vec3:
         s, k = self.ctx.state, self.ctx.kernels
         mu_i = s.mu[i]
         mu_j = mu_i
@@ -91,8 +91,7 @@ class ExplicitViscosity(Term):
         a = ti.math.vec3(0.0)
         if ti.static(self.morris):
             h = 0.5 * (s.h[i] + s.h[j])
-            g = k.grad_sym(rij, r, s.h[i], s.h[j])
-            a = m_j * (mu_i + mu_j) / (rho_i * rho_j) * rij.dot(g) / (r * r + 0.01 * h * h) * vij
+            a = m_j * (mu_i + mu_j) / (rho_i * rho_j) * rij.dot(grad) / (r * r + 0.01 * h * h) * vij
         else:
             lap = k.laplacian_sym(r, s.h[i], s.h[j])
             a = -(0.5 * (mu_i + mu_j)) / rho_i * (m_j / rho_j) * vij * lap
