@@ -19,7 +19,8 @@ import numpy as np
 from .shot import load_shot
 
 ROOT = Path(__file__).resolve().parents[1]
-SIZES = {"28k": ("dambreak_28k.toml", 1.0), "101k": ("dambreak_101k.toml", 0.25),
+SIZES = {"28k": ("dambreak_28k.toml", 1.0), "28k-ghost": ("dambreak_28k_ghost.toml", 1.0),
+         "101k": ("dambreak_101k.toml", 0.25),
          "28k-dfsph": ("dambreak_28k_dfsph.toml", 1.0), "101k-dfsph": ("dambreak_101k_dfsph.toml", 0.25)}
 
 

@@ -81,8 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
     b.add_argument("what", choices=["solver", "render", "export"], help="which benchmark")
     b.add_argument("--particles", type=int, default=100_000, help="render/export: particle count")
-    b.add_argument("--sizes", default="28k,101k,28k-dfsph,101k-dfsph",
-                   help="dam-break runs: 28k, 101k (WCSPH), 28k-dfsph, 101k-dfsph")
+    b.add_argument("--sizes", default="28k,28k-ghost,101k,28k-dfsph,101k-dfsph",
+                   help="dam-break runs: 28k, 28k-ghost, 101k (WCSPH), 28k-dfsph, 101k-dfsph")
     b.add_argument("--peer", choices=["none", "splishsplash"], default="none")
     b.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="auto")
     b.add_argument("--out", type=Path, default=Path("out/bench"))
