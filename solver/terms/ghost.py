@@ -47,13 +47,18 @@ class GhostSph(Term):
         extra = 0.0
         if ti.static(self.air):
             s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
-            if rho < self.air_below * self.ctx.tables.rest_density[s.object[i]]:
+            rho0 = self.ctx.tables.rest_density[s.object[i]]
+            if rho < self.air_below * rho0:
                 xi, hi = s.position[i], s.h[i]
                 half = s.radius[i]  # half a spacing (radius = spacing / 2)
                 for n in range(g.neighbor_count[i]):
                     rij = g.offset(xi, s.position[g.neighbors[i, n]])
                     if g.occupied(g.wrap(xi + rij), half, i) == 0:  # the reflection of j through i is air
                         extra += s.mass[i] * k.w(rij.norm(), hi)
+                # the air fills the support's deficit, never more: on a lattice a drift of a quarter
+                # spacing moves every reflection off its site at once, and uncapped that reads as a
+                # sudden compression (a pressure kick that threw corner particles out of the tank)
+                extra = ti.min(extra, ti.max(rho0 - rho, 0.0))
         return extra
 
     # ------------------------------------------------------------ solid density from nearest liquid

@@ -70,3 +70,38 @@ def test_reorder_keeps_rows_together():
     grid.build()
     flat = grid.particle_cell.to_numpy()[50:1000]
     assert np.all(np.diff(flat) >= 0)  # dynamic particles now in cell order
+
+
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True)])
+def test_occupied_query_equals_brute_force(periodic):
+    """The grid's point query (the air-ghost test: any particle but one within a radius of a
+    point) agrees with brute force, for points inside, near and across the domain's faces."""
+    import taichi as ti
+
+    h, radius, exclude = 0.09, 0.03, 5
+    state, arrays = make_state(300, 1700, h, seed=3)
+    grid = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, periodic=periodic, max_neighbors=200)
+    grid.build()
+    points = np.random.default_rng(1).uniform(-0.05, 1.05, (3000, 3)).astype(np.float32)
+    query = ti.Vector.field(3, ti.f32, len(points))
+    query.from_numpy(points)
+    found = ti.field(ti.i32, len(points))
+
+    @ti.kernel
+    def ask():
+        for m in query:
+            found[m] = grid.occupied(grid.wrap(query[m]), radius, exclude)
+
+    ask()
+    pos = arrays["position"].astype(np.float64)
+    ref = np.zeros(len(points), np.int32)
+    for m, x in enumerate(points.astype(np.float64)):
+        r = x - pos
+        for a in range(3):
+            if periodic[a]:
+                r[:, a] -= np.round(r[:, a])
+        d = np.linalg.norm(r, axis=1)
+        d[exclude] = np.inf
+        ref[m] = int((d < radius).any())
+    np.testing.assert_array_equal(found.to_numpy(), ref)
+    assert 0.05 < ref.mean() < 0.5  # both answers occur
