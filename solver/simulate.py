@@ -4,7 +4,9 @@ dt is the smallest limit that the scheme and the enabled terms report (CFL, forc
 capped by solver.dt_max and split evenly so that every frame ends exactly on its time. A
 non-finite value or a runaway speed stops the run with a diagnosis: frame, substep, particle id
 and the term that produced it. A resumed run starts from the cache's last complete frame and
-continues exactly as the uninterrupted run would (the frame holds the whole restart state).
+continues exactly as the uninterrupted run would (the frame holds the whole restart state: the
+particles, the terms' and the scheme's cached attributes, their counters, and the step
+controller's limits for the next substep, which the terms measured during the last one).
 """
 
 from __future__ import annotations
@@ -199,8 +201,9 @@ class Simulation:
         n_boundary = int(np.count_nonzero(arrays["phase"] == 2))
         self.selected = [t for t in ORDER if getattr(spec.terms, t) is not None]
         self.thermal = any(t in HEAT_TERMS for t in self.selected)
-        cached = {a.name: a.dtype for a in HEAT_ATTRIBUTES} if self.thermal else {}
         scheme_cls = SCHEMES[sol.scheme]
+        cached = {a.name: a.dtype for a in HEAT_ATTRIBUTES} if self.thermal else {}
+        cached |= {a.name: a.dtype for a in getattr(scheme_cls, "restart_attributes", ())}
         self.state = ParticleState(len(arrays["id"]), {**declared_fields(self.selected),
                                                        **getattr(scheme_cls, "fields", {})}, cached)
         if not arrays["normal"].any():
@@ -248,8 +251,13 @@ class Simulation:
         self.sound_speed = self._sound_speed()
         self.scheme = scheme_cls(getattr(sol, sol.scheme), self.ctx, self.terms, sound_speed=self.sound_speed,
                                  cfl=sol.cfl, force_factor=sol.force_factor)
+        if hasattr(self.scheme, "restore"):
+            self.scheme.restore(meta)
         self.time = float(meta.get("time", 0.0))
         self.substeps = int(meta.get("substeps", 0))
+        # the first substep after a resume takes the limits the uninterrupted run would have taken
+        # (measured in its last substep; a fresh prime would measure them one move later)
+        self._resume_limits = [tuple(x) for x in meta["next_dt_limits"]] if "next_dt_limits" in meta else None
         self.reorder_every = sol.reorder_every
         self._primed = False
 
@@ -294,7 +302,8 @@ class Simulation:
             self.scheme.prime()
             self._primed = True
         while t_end - self.time > 1e-12:
-            limits = self.dt_limits()
+            limits = self.dt_limits() if self._resume_limits is None else self._resume_limits
+            self._resume_limits = None
             dt, reason = min(limits)
             remaining = t_end - self.time
             if dt < sol.dt_min:
@@ -347,6 +356,7 @@ class Simulation:
         extra = tuple(a for t in self.selected for a in TERM_ATTRIBUTES.get(t, ()))
         if self.thermal:
             extra += HEAT_ATTRIBUTES
+        extra += tuple(getattr(self.scheme, "restart_attributes", ()))
         return CORE_ATTRIBUTES + SOLVER_ATTRIBUTES + extra
 
     def set_temperature(self, kelvin) -> None:
@@ -367,8 +377,13 @@ class Simulation:
         return self.state.to_numpy()
 
     def frame_meta(self) -> dict:
-        return {"time": self.time, "substeps": self.substeps, "arch": self.arch,
+        meta = {"time": self.time, "substeps": self.substeps, "arch": self.arch,
                 "sound_speed": self.sound_speed} | self.heat_stats()
+        if self._primed:  # the limits the next substep will take (the scheme notes its own step: first)
+            meta["next_dt_limits"] = [[float(d), r] for d, r in self.dt_limits() if math.isfinite(d)]
+        if hasattr(self.scheme, "restart_meta"):
+            meta |= self.scheme.restart_meta()
+        return meta
 
     def solver_settings(self) -> dict:
         spec = self.shot.spec

@@ -20,6 +20,9 @@ When a term holds Δt below the scheme's own step Δt_s, the standing error ρ̂
 scaled by Δt / Δt_s (corrected over Δt_s, not within one tiny step).
 Warm start: each solve starts from the previous substep's total κ (the density one in the
 `pressure` field, p = κ ρ0; the divergence one ½ of the last, scaled by the step ratio).
+Restart state (`restart_attributes`, `restart_meta`): the κ totals per particle and the last
+and own steps, so that a resumed run warm-starts as the uninterrupted one did. `pressure` is not
+among them: every density solve rewrites it (warm start or reset) before anything reads it.
 Stable step: dt ≤ cfl · spacing / max |v| and the force limit; no sound speed.
 """
 
@@ -27,6 +30,8 @@ Stable step: dt ≤ cfl · spacing / max |v| and the force limit; no sound speed
 import math
 
 import taichi as ti
+
+from pipeline.cache import Attribute
 
 from ..state import LIQUID
 from .base import SchemeBase
@@ -39,6 +44,13 @@ class Dfsph(SchemeBase):
     name = "dfsph"
     fields = {"dfsph_alpha": (ti.f32, 0), "dfsph_kappa": (ti.f32, 0), "dfsph_kappa_v": (ti.f32, 0),
               "dfsph_step": (ti.f32, 0), "dfsph_dv": (ti.f32, 3)}
+    # what the next substep's warm start reads: the frame carries it (bit-identical resume)
+    restart_attributes = (
+        Attribute("dfsph_kappa", "float32", (), "m^2/s^2",
+                  "DFSPH density-solve stiffness kappa = p/rho0 summed over the last substep (warm start)"),
+        Attribute("dfsph_kappa_v", "float32", (), "m^2/s",
+                  "DFSPH divergence-solve stiffness times the step, summed over the last substep (warm start)"),
+    )
 
     def __init__(self, params, ctx, terms: list, *, sound_speed: float = 0.0, cfl: float = 0.4,
                  force_factor: float = 0.25):
@@ -57,6 +69,19 @@ class Dfsph(SchemeBase):
         # V_j ∇W_ij per neighbour-list entry, from the factor pass: every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)
         self.volume_grad = ti.Vector.field(3, ti.f32, (ctx.state.capacity, ctx.grid.max_neighbors))
+
+    # ------------------------------------------------------------ restart
+    def restart_meta(self) -> dict:
+        """The Python side of the warm start: whether there was a last substep (and its dt), the own
+        stable step the density solve's ω compares dt with, and the solver counters."""
+        return {"dfsph": {"last_dt": self._last_dt, "own_dt": self._own_dt, "totals": dict(self.totals)}}
+
+    def restore(self, meta: dict) -> None:
+        st = meta.get("dfsph")
+        if st is None:  # a fresh run: a cold start
+            return
+        self._last_dt, self._own_dt = st["last_dt"], st["own_dt"]
+        self.totals.update({k: int(v) for k, v in st["totals"].items()})
 
     # ------------------------------------------------------------ helpers
     @ti.func

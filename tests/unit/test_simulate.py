@@ -120,3 +120,41 @@ def test_nan_is_caught_and_named(tmp_path):
         sim._check(1001)
     assert info.value.term == "density"
     assert info.value.particle_id == int(sim.state.id[i])
+
+
+# ---------------------------------------------------------------- DFSPH restart state
+# "viscous": μ = 10 Pa·s, so the explicit viscous limit (μ/ρ, ρ measured in the last substep) sets dt
+@pytest.fixture(scope="module", params=["plain", "viscous"])
+def dfsph_shot(request, tmp_path_factory):
+    path = tmp_path_factory.mktemp("dfsph_shot") / "tiny_drop_dfsph.toml"
+    text = TINY.read_text()
+    assert 'kernel = "cubic"' in text and "frames = [1001, 1006]" in text and "[terms.viscosity]\n" in text
+    # to 1007: the block lands on the floor by 1005, so the solves are busy where the run resumes
+    text = text.replace('kernel = "cubic"', 'kernel = "cubic"\nscheme = "dfsph"').replace(
+        "frames = [1001, 1006]", "frames = [1001, 1007]")
+    if request.param == "viscous":
+        text = text.replace("[terms.viscosity]\n", "[terms.viscosity]\nviscosity = 10.0\n")
+    path.write_text(text)
+    return path
+
+
+def run_shot(shot, out, *extra):
+    return main(["run", str(shot), "--out", str(out), "--stages", "simulate", "--arch", "cpu", *extra])
+
+
+def test_dfsph_resume_equals_uninterrupted(dfsph_shot, tmp_path):
+    """DFSPH warm-starts each solve from the last substep's κ totals: the frame carries them (and
+    the step controller's state), so a resumed run is bit-identical to an uninterrupted one."""
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert run_shot(dfsph_shot, full) == 0
+    assert run_shot(dfsph_shot, part, "--frames", "1001:1006") == 0
+    assert CacheReader(part / "cache").frames() == list(range(1001, 1007))
+    assert run_shot(dfsph_shot, part, "--resume") == 0
+    r = CacheReader(full / "cache")
+    attrs = {a.name: a for a in r.manifest.attributes}
+    for name in ("dfsph_kappa", "dfsph_kappa_v"):  # declared through the cache contract
+        assert attrs[name].unit and attrs[name].description
+    at_resume = r.read(1006)
+    # the warm start has something to carry (else the test could not tell)
+    assert np.any(at_resume["dfsph_kappa"] > 0) and np.any(at_resume["dfsph_kappa_v"] > 0)
+    frames_equal(full / "cache", part / "cache", range(1001, 1008))
