@@ -17,7 +17,12 @@ s_i = ρ̂*_i − 1) or s_i α_i / Δt (divergence, s_i = Dρ̂_i/Dt), and
     v_i ← v_i − Δt [ Σ_{j liquid} V_j (κ_i + κ_j) ∇W_ij + Σ_{j solid} V_j κ_i ∇W_ij ],
 until the mean s over the liquid is below `max_density_error` (resp. `max_divergence_error` / Δt).
 When a term holds Δt below the scheme's own step Δt_s, the standing error ρ̂_i − 1 enters s_i
-scaled by Δt / Δt_s (corrected over Δt_s, not within one tiny step).
+scaled by Δt / Δt_s (corrected over Δt_s, not within one tiny step). Δt_s is the CFL step, dt_max
+and the force limit of the accelerations that no term limits itself: a term with its own step
+limit (explicit viscosity) is integrated stably under it, and its acceleration in Δt_s made a
+loop: a pressure kick raised the viscous acceleration, which shrank Δt_s, which raised the next
+kick (the wax slope at μ = 1e3 with air ghosts, whose standing surface over-density the solve
+cannot remove, ran away in five substeps).
 Warm start: each solve starts from the previous substep's total κ (the density one in the
 `pressure` field, p = κ ρ0; the divergence one ½ of the last, scaled by the step ratio).
 Restart state (`restart_attributes`, `restart_meta`): the κ totals per particle and the last
@@ -34,6 +39,7 @@ import taichi as ti
 from pipeline.cache import Attribute
 
 from ..state import LIQUID
+from ..terms.base import Term
 from .base import SchemeBase
 
 MIN_NEIGHBOURS_DIVERGENCE = 20  # fewer (3D): a splash or surface particle, left out of the divergence solve
@@ -66,6 +72,10 @@ class Dfsph(SchemeBase):
         self.totals = {"density_iterations": 0, "divergence_iterations": 0, "substeps": 0}
         self._last_dt = None
         self._own_dt = None  # the scheme's own stable step (its dt_limits), last asked
+        # force terms that set no step limit of their own (their accelerations bound the scheme's step)
+        self.own_force_terms = [t for t in self.force_terms if type(t).dt_limit is Term.dt_limit]
+        self.limited_force_terms = [t for t in self.force_terms if type(t).dt_limit is not Term.dt_limit]
+        self._own_a2 = ti.field(ti.f32, ())  # max |a|² of gravity and the own force terms
         # V_j ∇W_ij per neighbour-list entry, from the factor pass: every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)
         self.volume_grad = ti.Vector.field(3, ti.f32, (ctx.state.capacity, ctx.grid.max_neighbors))
@@ -249,16 +259,22 @@ class Dfsph(SchemeBase):
     @ti.kernel
     def forces(self):
         s, g = self.ctx.state, self.ctx.grid
+        self._own_a2[None] = 0.0
         for i in range(s.n_boundary, s.n):
             a = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
-                a = self.gravity
+                own = self.gravity
+                limited = ti.math.vec3(0.0)
                 for n in range(g.neighbor_count[i]):  # one walk of the list for every term
                     j = g.neighbors[i, n]
                     rij = g.offset(s.position[i], s.position[j])
                     r = rij.norm()
-                    for t in ti.static(self.force_terms):
-                        a += t.accel_pair(i, j, rij, r)
+                    for t in ti.static(self.own_force_terms):
+                        own += t.accel_pair(i, j, rij, r)
+                    for t in ti.static(self.limited_force_terms):
+                        limited += t.accel_pair(i, j, rij, r)
+                ti.atomic_max(self._own_a2[None], own.norm_sqr())
+                a = own + limited
             s.accel[i] = a
 
     # ------------------------------------------------------------ the step
@@ -304,5 +320,9 @@ class Dfsph(SchemeBase):
             out.append((self.cfl * dx / vmax, "cfl"))
         if amax > 0:
             out.append((self.force_factor * math.sqrt(dx / amax), "force"))
-        self._own_dt = min(min((d for d, _ in out), default=float("inf")), self.ctx.solver.dt_max)
+        own = [d for d, r in out if r == "cfl"]
+        own_a = math.sqrt(max(float(self._own_a2[None]), 0.0))  # from the last force pass, as amax
+        if own_a > 0:
+            own.append(self.force_factor * math.sqrt(dx / own_a))
+        self._own_dt = min(min(own, default=float("inf")), self.ctx.solver.dt_max)
         return out

@@ -194,3 +194,22 @@ def test_shot_schema_for_the_new_options(tmp_path):
     (tmp_path / "bad2.toml").write_text(bad2)
     with pytest.raises(ShotError):
         load_shot(tmp_path / "bad2.toml")
+
+
+def test_dfsph_ghost_explicit_viscosity_stiff_wax_stays_bounded(cpu):
+    """DFSPH + ghost (air ghosts) + explicit viscosity at μ = 1e3 on the wax slope: dt is the viscous
+    limit (~1e-6 s). The viscous acceleration must not shrink the scheme's own step Δt_s that scales
+    the density solve's standing-error correction: it did, and the run diverged within 5 substeps."""
+    from pipeline.validation import _shot
+    from solver.simulate import Simulation
+
+    sim = Simulation(_shot(_wax_slope_text(1e3, "explicit", "dfsph")), cpu)
+    sim.scheme.prime()
+    sim._primed = True
+    dt, reason = min(sim.dt_limits())
+    assert reason == "viscosity"
+    sim.advance_to(300 * dt, 1)  # raises SimulationDiverged on a runaway
+    assert sim.substeps >= 300
+    assert sim.scheme._own_dt > 100 * dt  # the standing error is still corrected over Δt_s, not one dt
+    v = sim.state.velocity.to_numpy()[sim.state.n_boundary: sim.state.n]
+    assert np.isfinite(v).all()
