@@ -18,26 +18,6 @@ class NeighborOverflow(RuntimeError):
 
 
 @ti.data_oriented
-class ListOnly:
-    """The build's default visitor: lists only, no sum (compiles to nothing)."""
-
-    @ti.func
-    def begin(self, i: ti.i32) -> ti.f32:
-        return 0.0
-
-    @ti.func
-    def pair(self, i: ti.i32, j: ti.i32, slot: ti.i32, rij: ti.math.vec3, hi: ti.f32, acc: ti.f32) -> ti.f32:
-        return acc
-
-    @ti.func
-    def end(self, i: ti.i32, count: ti.i32, acc: ti.f32):
-        pass
-
-
-LIST_ONLY = ListOnly()
-
-
-@ti.data_oriented
 class NeighborGrid:
     def __init__(self, state, origin, extent, cell_size: float, periodic=(False, False, False),
                  max_neighbors: int = 96, cells_per_support: int = 2, uniform_h: bool = False,
@@ -47,6 +27,7 @@ class NeighborGrid:
         pass fills it; passes before the positions move read it instead of re-evaluating W)."""
         self.state = state
         self.uniform_h = bool(uniform_h)
+        self.visitor = None
         self.periodic = tuple(bool(p) for p in periodic)
         # cells of half the support: the stencil covers (2.5 h)^3 instead of (3 h)^3 of candidates
         self.reach = int(cells_per_support)
@@ -194,7 +175,9 @@ class NeighborGrid:
         return out
 
     @ti.kernel
-    def _lists(self, visitor: ti.template()):
+    def _lists(self, visit: ti.template()):
+        # `visit` is a bool, the visitor an attribute: a visitor object as a template argument would
+        # keep this kernel out of Taichi's offline cache (every run would compile it again)
         self.overflow[None] = 0
         s = self.state
         for i in range(s.n_boundary, s.n):
@@ -215,12 +198,12 @@ class NeighborGrid:
                 ti.atomic_max(self.overflow[None], count)
                 count = self.max_neighbors
             self.neighbor_count[i] = count
-            # the visitor walks the finished list while it is hot (the density pass)
-            acc = visitor.begin(i)
-            for n in range(count):
-                j = self.neighbors[i, n]
-                acc = visitor.pair(i, j, n, self.offset(xi, s.position[j]), hi, acc)
-            visitor.end(i, count, acc)
+            if ti.static(visit):  # the visitor walks the finished list while it is hot (the density pass)
+                acc = self.visitor.begin(i)
+                for n in range(count):
+                    j = self.neighbors[i, n]
+                    acc = self.visitor.pair(i, j, n, self.offset(xi, s.position[j]), hi, acc)
+                self.visitor.end(i, count, acc)
 
     @ti.func
     def occupied(self, x: ti.math.vec3, radius: ti.f32, exclude: ti.i32) -> ti.i32:
@@ -255,13 +238,19 @@ class NeighborGrid:
             cx += 1
         return found
 
+    def attach(self, visitor) -> None:
+        """The visitor (begin/pair/end ti.funcs) that `build(visitor)` runs over each finished list."""
+        self.visitor = visitor
+
     def build(self, visitor=None) -> None:
         """Cells, then every dynamic particle's list; `visitor` (begin/pair/end ti.funcs) then sums
         over that particle's list in the same pass (the density, fused into the build)."""
         s = self.state
         self._count(s.n)
         self._scan_and_place(s.n)
-        self._lists(visitor if visitor is not None else LIST_ONLY)
+        if visitor is not None and visitor is not self.visitor:
+            raise ValueError("build(visitor): attach the visitor first (NeighborGrid.attach)")
+        self._lists(visitor is not None)
         over = int(self.overflow[None])
         if over:
             raise NeighborOverflow(f"a particle has {over} neighbours, more than solver.max_neighbors = "

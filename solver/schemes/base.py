@@ -100,6 +100,7 @@ class SchemeBase:
         self.density_terms = [t for t in terms if t.has("density_extra")]
         self.force_terms = [t for t in terms if t.has("accel_pair")]
         self.density_sum = DensitySum(ctx, self.density_terms)
+        ctx.grid.attach(self.density_sum)
         self.gravity = ti.math.vec3(*ctx.gravity)
         self._v2, self._a2, self._bad = ti.field(ti.f32, ()), ti.field(ti.f32, ()), ti.field(ti.i32, ())
         self.last_stats = StepStats(0.0, 0.0, -1)
