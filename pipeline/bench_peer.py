@@ -149,8 +149,7 @@ def run_tallow_dfsph(size: str, arch: str, sim_time: float) -> dict:
     loop = time.perf_counter() - t1
     steps = sim.substeps - steps0
     s = sim.state
-    sim.grid.build()
-    sim.scheme.density()
+    sim.scheme.build_and_density()
     phase = s.phase.to_numpy()[: s.n]
     rho = s.density.to_numpy()[: s.n][phase == 1] / 1000.0
     x = s.position.to_numpy()[: s.n][phase == 1]

@@ -20,8 +20,7 @@ from .validation import G, CaseResult, _liquid, _simulation, hydrostatic_shot, p
 
 def _fresh_density(sim) -> np.ndarray:
     """ρ of the liquid at the current positions (the scheme's last density is one move behind)."""
-    sim.grid.build()
-    sim.scheme.density()
+    sim.scheme.build_and_density()
     s = sim.state
     phase = s.phase.to_numpy()[: s.n]
     return s.density.to_numpy()[: s.n][phase == 1]

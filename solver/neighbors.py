@@ -199,11 +199,23 @@ class NeighborGrid:
                 count = self.max_neighbors
             self.neighbor_count[i] = count
             if ti.static(visit):  # the visitor walks the finished list while it is hot (the density pass)
-                acc = self.visitor.begin(i)
-                for n in range(count):
-                    j = self.neighbors[i, n]
-                    acc = self.visitor.pair(i, j, n, self.offset(xi, s.position[j]), hi, acc)
-                self.visitor.end(i, count, acc)
+                self._visit(i, xi, hi, count)
+
+    @ti.func
+    def _visit(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32, count: ti.i32):
+        s = self.state
+        acc = self.visitor.begin(i)
+        for n in range(count):
+            j = self.neighbors[i, n]
+            acc = self.visitor.pair(i, j, n, self.offset(xi, s.position[j]), hi, acc)
+        self.visitor.end(i, count, acc)
+
+    @ti.kernel
+    def revisit(self):
+        """The attached visitor over the lists of the last build (positions unchanged since)."""
+        s = self.state
+        for i in range(s.n_boundary, s.n):
+            self._visit(i, s.position[i], s.h[i], self.neighbor_count[i])
 
     @ti.func
     def occupied(self, x: ti.math.vec3, radius: ti.f32, exclude: ti.i32) -> ti.i32:
@@ -239,18 +251,16 @@ class NeighborGrid:
         return found
 
     def attach(self, visitor) -> None:
-        """The visitor (begin/pair/end ti.funcs) that `build(visitor)` runs over each finished list."""
+        """The visitor (begin/pair/end ti.funcs) that `build(visit=True)` runs over each finished list."""
         self.visitor = visitor
 
-    def build(self, visitor=None) -> None:
-        """Cells, then every dynamic particle's list; `visitor` (begin/pair/end ti.funcs) then sums
+    def build(self, visit: bool = False) -> None:
+        """Cells, then every dynamic particle's list; with `visit`, the attached visitor then sums
         over that particle's list in the same pass (the density, fused into the build)."""
         s = self.state
         self._count(s.n)
         self._scan_and_place(s.n)
-        if visitor is not None and visitor is not self.visitor:
-            raise ValueError("build(visitor): attach the visitor first (NeighborGrid.attach)")
-        self._lists(visitor is not None)
+        self._lists(bool(visit) and self.visitor is not None)
         over = int(self.overflow[None])
         if over:
             raise NeighborOverflow(f"a particle has {over} neighbours, more than solver.max_neighbors = "

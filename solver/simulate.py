@@ -223,7 +223,7 @@ class Simulation:
         changes_h = any(getattr(TERMS[t], "changes_h", False) for t in self.selected)
         self.grid = NeighborGrid(self.state, dmin - pad, (dmax - dmin) + 2 * pad, self.layout.max_h,
                                  periodic=tuple(periodic), max_neighbors=sol.max_neighbors,
-                                 uniform_h=bool(np.all(h == self.layout.max_h)) and not changes_h,
+                                 uniform_h=bool(np.all(h == np.float32(self.layout.max_h))) and not changes_h,
                                  kernel_values=any(getattr(TERMS[t], "reads_kernel_values", False) for t in self.selected))
         tables = ObjectTables(self.layout.rest_density, self.layout.friction, self.layout.viscosity_tables)
         self.ctx = Context(state=self.state, grid=self.grid, kernels=KernelSet(sol.kernel), tables=tables,

@@ -108,18 +108,11 @@ class SchemeBase:
     # ------------------------------------------------------------ density (eq. 2, solid ghosts carry m_i)
     def build_and_density(self) -> None:
         """Neighbour lists with the density summed as each neighbour is found (one pass)."""
-        self.ctx.grid.build(self.density_sum)
+        self.ctx.grid.build(visit=True)
 
-    @ti.kernel
-    def density(self):
+    def density(self) -> None:
         """The same sum over the existing lists (positions unchanged since the build)."""
-        s, g = self.ctx.state, self.ctx.grid
-        for i in range(s.n_boundary, s.n):
-            acc = self.density_sum.begin(i)
-            for n in range(g.neighbor_count[i]):
-                j = g.neighbors[i, n]
-                acc = self.density_sum.pair(i, j, n, g.offset(s.position[i], s.position[j]), s.h[i], acc)
-            self.density_sum.end(i, g.neighbor_count[i], acc)
+        self.ctx.grid.revisit()
 
     @ti.func
     def pair_grad(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32) -> ti.math.vec3:

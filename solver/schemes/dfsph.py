@@ -105,11 +105,6 @@ class Dfsph(SchemeBase):
         return v
 
     @ti.func
-    def grad(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32) -> ti.math.vec3:
-        s, k = self.ctx.state, self.ctx.kernels
-        return k.grad_sym(rij, r, s.h[i], s.h[j])
-
-    @ti.func
     def kappa(self, i: ti.i32) -> ti.f32:
         s, t = self.ctx.state, self.ctx.tables
         return s.pressure[i] / t.rest_density[s.object[i]]
@@ -127,7 +122,7 @@ class Dfsph(SchemeBase):
                 for n in range(g.neighbor_count[i]):
                     j = g.neighbors[i, n]
                     rij = g.offset(s.position[i], s.position[j])
-                    gv = self.volume(i, j) * self.grad(i, j, rij, rij.norm())
+                    gv = self.volume(i, j) * self.pair_grad(i, j, rij, rij.norm())
                     self.volume_grad[i, n] = gv
                     sum_grad += gv
                     if s.phase[j] == LIQUID:
