@@ -186,13 +186,25 @@ class NeighborGrid:
             ci = self.cell_coord(xi)
             count = 0
             for d in ti.static(ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))):
-                if ti.static(self.periodic[2]):  # wrapped z: the column's cells one by one
-                    for dz in ti.static(range(-self.reach, self.reach + 1)):
-                        z = (ci[2] + dz + self.dims[2]) % self.dims[2]
-                        r = self._column(ci, d, z, z)
-                        count = self._append(i, xi, hi, r[0], r[1], count)
+                z0, z1 = ci[2] - self.reach, ci[2] + self.reach
+                if ti.static(self.periodic[2]):
+                    # wrapped z: the column's cells are at most two contiguous runs, z0..z1 then 0..e
+                    # (the same order as visiting them one by one; 50 runs instead of 125 keep the
+                    # kernel small enough to compile in seconds, not a minute and a half)
+                    e = -1
+                    if z0 < 0:
+                        e = z1
+                        z0 += self.dims[2]
+                        z1 = self.dims[2] - 1
+                    elif z1 >= self.dims[2]:
+                        e = z1 - self.dims[2]
+                        z1 = self.dims[2] - 1
+                    r = self._column(ci, d, z0, z1)
+                    count = self._append(i, xi, hi, r[0], r[1], count)
+                    r2 = self._column(ci, d, 0, e)  # a second name: reusing r read stale bounds (Taichi 1.7.4)
+                    count = self._append(i, xi, hi, r2[0], r2[1], count)
                 else:  # the column's z-cells are contiguous in the sorted order
-                    r = self._column(ci, d, ti.max(ci[2] - self.reach, 0), ti.min(ci[2] + self.reach, self.dims[2] - 1))
+                    r = self._column(ci, d, ti.max(z0, 0), ti.min(z1, self.dims[2] - 1))
                     count = self._append(i, xi, hi, r[0], r[1], count)
             if count > self.max_neighbors:
                 ti.atomic_max(self.overflow[None], count)
