@@ -1,8 +1,8 @@
 """Uniform-grid neighbour search with a counting sort, one neighbour list per substep.
 
 Every pairwise pass (density, forces, XSPH, solver iterations) walks the same list instead of
-the 27 cells again. The placement pass is serial so that the order inside each cell, hence the
-order of every neighbour sum, is deterministic on every backend. Dynamic particles are
+the 27 cells again. The placement is parallel and then sorted by particle index inside each cell,
+so the order of every neighbour sum is deterministic on every backend. Dynamic particles are
 periodically permuted into cell order for memory locality.
 """
 
@@ -185,27 +185,26 @@ class NeighborGrid:
             hi = s.h[i]
             ci = self.cell_coord(xi)
             count = 0
+            # the column's z-cells: z0..z1, and on a wrapped axis then 0..e across the seam (at most
+            # two contiguous runs, in the order of visiting the cells one by one; unrolling the five
+            # cells instead made a kernel that took 85 s to compile)
+            z0, z1, e = ci[2] - self.reach, ci[2] + self.reach, -1
+            if ti.static(self.periodic[2]):
+                if z0 < 0:
+                    e = z1
+                    z0 += self.dims[2]
+                    z1 = self.dims[2] - 1
+                elif z1 >= self.dims[2]:
+                    e = z1 - self.dims[2]
+                    z1 = self.dims[2] - 1
+            else:
+                z0, z1 = ti.max(z0, 0), ti.min(z1, self.dims[2] - 1)
             for d in ti.static(ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))):
-                z0, z1 = ci[2] - self.reach, ci[2] + self.reach
+                r = self._column(ci, d, z0, z1)
+                count = self._append(i, xi, hi, r[0], r[1], count)
                 if ti.static(self.periodic[2]):
-                    # wrapped z: the column's cells are at most two contiguous runs, z0..z1 then 0..e
-                    # (the same order as visiting them one by one; 50 runs instead of 125 keep the
-                    # kernel small enough to compile in seconds, not a minute and a half)
-                    e = -1
-                    if z0 < 0:
-                        e = z1
-                        z0 += self.dims[2]
-                        z1 = self.dims[2] - 1
-                    elif z1 >= self.dims[2]:
-                        e = z1 - self.dims[2]
-                        z1 = self.dims[2] - 1
-                    r = self._column(ci, d, z0, z1)
-                    count = self._append(i, xi, hi, r[0], r[1], count)
                     r2 = self._column(ci, d, 0, e)  # a second name: reusing r read stale bounds (Taichi 1.7.4)
                     count = self._append(i, xi, hi, r2[0], r2[1], count)
-                else:  # the column's z-cells are contiguous in the sorted order
-                    r = self._column(ci, d, ti.max(z0, 0), ti.min(z1, self.dims[2] - 1))
-                    count = self._append(i, xi, hi, r[0], r[1], count)
             if count > self.max_neighbors:
                 ti.atomic_max(self.overflow[None], count)
                 count = self.max_neighbors
