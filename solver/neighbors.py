@@ -1,7 +1,12 @@
 """Uniform-grid neighbour search with a counting sort, one neighbour list per substep.
 
 Every pairwise pass (density, forces, XSPH, solver iterations) walks the same list instead of
-the 27 cells again. The placement is parallel and then sorted by particle index inside each cell,
+the 27 cells again. The lists are compact: particle i's neighbours are the pair slots
+first[i] .. first[i] + neighbor_count[i] − 1 of one flat array, each block of `LIST_BLOCK`
+consecutive particles filling its own region serially (a fixed place per block, so no global scan
+is needed and the layout is deterministic). Per-pair data of later passes (W_ij, V_j ∇W_ij) is kept
+at the same slots. Rows of a fixed width instead (max_neighbors slots for ~30 neighbours) made every
+pass 2-4x slower: the used third of each row is scattered over three times the memory. The placement is parallel and then sorted by particle index inside each cell,
 so the order of every neighbour sum is deterministic on every backend. Dynamic particles are
 periodically permuted into cell order for memory locality.
 """
@@ -12,6 +17,8 @@ import taichi as ti
 
 
 SCAN_BLOCK = 4096  # cells per block of the two-level prefix sum
+LIST_BLOCK = 32  # particles per block of the list build (each block's lists are contiguous; 16 and
+                 # 32 build as fast as fixed rows, 64 and 256 took twice as long on this CPU)
 
 class NeighborOverflow(RuntimeError):
     pass
@@ -51,14 +58,17 @@ class NeighborGrid:
         self.block_sum = ti.field(ti.i32, self.n_blocks)
         self.block_offset = ti.field(ti.i32, self.n_blocks)
         self.sorted = ti.field(ti.i32, cap)
-        self.neighbors = ti.field(ti.i32, (cap, self.max_neighbors))
+        # one region of LIST_BLOCK * max_neighbors slots per block of dynamic particles
+        self.pair_capacity = -(-cap // LIST_BLOCK) * LIST_BLOCK * self.max_neighbors
+        self.neighbors = ti.field(ti.i32, self.pair_capacity)
+        self.first = ti.field(ti.i32, cap)
         self.neighbor_count = ti.field(ti.i32, cap)
         self.overflow = ti.field(ti.i32, ())
         self.order = ti.field(ti.i32, cap)
         self.sorted_position = ti.Vector.field(3, ti.f32, cap)  # positions in cell order: streaming reads
         self.sorted_h = ti.field(ti.f32, cap if not self.uniform_h else 1)
         self.has_kernel_values = bool(kernel_values)
-        self.kernel_value = ti.field(ti.f32, (cap, self.max_neighbors) if kernel_values else (1, 1))
+        self.kernel_value = ti.field(ti.f32, self.pair_capacity if kernel_values else 1)
 
     # ------------------------------------------------------------ geometry
     @ti.func
@@ -140,8 +150,15 @@ class NeighborGrid:
                 self.sorted_h[k] = self.state.h[self.sorted[k]]
 
     @ti.func
-    def _append(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32, count: ti.i32) -> ti.i32:
-        """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list. Branch-free:
+    def end(self, i: ti.i32) -> ti.i32:
+        """One past particle i's last pair slot: its neighbours are neighbors[first[i]:end(i)]."""
+        return self.first[i] + self.neighbor_count[i]
+
+    @ti.func
+    def _append(self, i: ti.i32, base: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32,
+                count: ti.i32) -> ti.i32:
+        """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list, which starts at
+        slot `base`. Branch-free:
         every candidate is written to the next slot and the slot advances only when it is a
         neighbour (the accept test is unpredictable once the flow is disordered)."""
         for k in range(k0, k1):
@@ -150,7 +167,7 @@ class NeighborGrid:
             hij = hi
             if ti.static(not self.uniform_h):
                 hij = ti.max(hi, self.sorted_h[k])
-            self.neighbors[i, ti.min(count, self.max_neighbors - 1)] = j
+            self.neighbors[base + ti.min(count, self.max_neighbors - 1)] = j
             count += ti.cast(d.dot(d) < hij * hij, ti.i32) * ti.cast(j != i, ti.i32)
         return count
 
@@ -180,53 +197,57 @@ class NeighborGrid:
         # keep this kernel out of Taichi's offline cache (every run would compile it again)
         self.overflow[None] = 0
         s = self.state
-        for i in range(s.n_boundary, s.n):
-            xi = s.position[i]
-            hi = s.h[i]
-            ci = self.cell_coord(xi)
-            count = 0
-            # the column's z-cells: z0..z1, and on a wrapped axis then 0..e across the seam (at most
-            # two contiguous runs, in the order of visiting the cells one by one; unrolling the five
-            # cells instead made a kernel that took 85 s to compile)
-            z0, z1, e = ci[2] - self.reach, ci[2] + self.reach, -1
-            if ti.static(self.periodic[2]):
-                if z0 < 0:
-                    e = z1
-                    z0 += self.dims[2]
-                    z1 = self.dims[2] - 1
-                elif z1 >= self.dims[2]:
-                    e = z1 - self.dims[2]
-                    z1 = self.dims[2] - 1
-            else:
-                z0, z1 = ti.max(z0, 0), ti.min(z1, self.dims[2] - 1)
-            for d in ti.static(ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))):
-                r = self._column(ci, d, z0, z1)
-                count = self._append(i, xi, hi, r[0], r[1], count)
+        for b in range((s.n - s.n_boundary + LIST_BLOCK - 1) // LIST_BLOCK):  # parallel over blocks
+            base = b * LIST_BLOCK * self.max_neighbors
+            for i in range(s.n_boundary + b * LIST_BLOCK, ti.min(s.n_boundary + (b + 1) * LIST_BLOCK, s.n)):
+                xi = s.position[i]
+                hi = s.h[i]
+                ci = self.cell_coord(xi)
+                count = 0
+                # the column's z-cells: z0..z1, and on a wrapped axis then 0..e across the seam (at
+                # most two contiguous runs, in the order of visiting the cells one by one; unrolling
+                # the five cells instead made a kernel that took 85 s to compile)
+                z0, z1, e = ci[2] - self.reach, ci[2] + self.reach, -1
                 if ti.static(self.periodic[2]):
-                    r2 = self._column(ci, d, 0, e)  # a second name: reusing r read stale bounds (Taichi 1.7.4)
-                    count = self._append(i, xi, hi, r2[0], r2[1], count)
-            if count > self.max_neighbors:
-                ti.atomic_max(self.overflow[None], count)
-                count = self.max_neighbors
-            self.neighbor_count[i] = count
-            if ti.static(visit):  # the visitor walks the finished list while it is hot (the density pass)
-                self._visit(i, xi, hi, count)
+                    if z0 < 0:
+                        e = z1
+                        z0 += self.dims[2]
+                        z1 = self.dims[2] - 1
+                    elif z1 >= self.dims[2]:
+                        e = z1 - self.dims[2]
+                        z1 = self.dims[2] - 1
+                else:
+                    z0, z1 = ti.max(z0, 0), ti.min(z1, self.dims[2] - 1)
+                for d in ti.static(ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))):
+                    r = self._column(ci, d, z0, z1)
+                    count = self._append(i, base, xi, hi, r[0], r[1], count)
+                    if ti.static(self.periodic[2]):
+                        r2 = self._column(ci, d, 0, e)  # a second name: reusing r read stale bounds (Taichi 1.7.4)
+                        count = self._append(i, base, xi, hi, r2[0], r2[1], count)
+                if count > self.max_neighbors:
+                    ti.atomic_max(self.overflow[None], count)
+                    count = self.max_neighbors
+                self.first[i] = base
+                self.neighbor_count[i] = count
+                if ti.static(visit):  # the visitor walks the finished list while it is hot (the density pass)
+                    self._visit(i, xi, hi)
+                base += count
 
     @ti.func
-    def _visit(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32, count: ti.i32):
+    def _visit(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32):
         s = self.state
         acc = self.visitor.begin(i)
-        for n in range(count):
-            j = self.neighbors[i, n]
-            acc = self.visitor.pair(i, j, n, self.offset(xi, s.position[j]), hi, acc)
-        self.visitor.end(i, count, acc)
+        for p in range(self.first[i], self.end(i)):
+            j = self.neighbors[p]
+            acc = self.visitor.pair(i, j, p, self.offset(xi, s.position[j]), hi, acc)
+        self.visitor.end(i, self.neighbor_count[i], acc)
 
     @ti.kernel
     def revisit(self):
         """The attached visitor over the lists of the last build (positions unchanged since)."""
         s = self.state
         for i in range(s.n_boundary, s.n):
-            self._visit(i, s.position[i], s.h[i], self.neighbor_count[i])
+            self._visit(i, s.position[i], s.h[i])
 
     @ti.func
     def occupied(self, x: ti.math.vec3, radius: ti.f32, exclude: ti.i32) -> ti.i32:
@@ -290,8 +311,11 @@ class NeighborGrid:
                     k += 1
 
     def reorder(self, fields: list) -> None:
-        """Permute dynamic particles into cell order (call right after build)."""
+        """Permute dynamic particles into the cell order of their current positions. Only the cell
+        sort runs (no lists): the next build makes the lists of the permuted particles."""
         s = self.state
+        self._count(s.n)
+        self._scan_and_place(s.n)
         self._cell_order(s.n_boundary, s.n)
         s.apply_order(fields, self.order, s.n_boundary, s.n)
 

@@ -312,7 +312,6 @@ class Simulation:
             steps = max(1, math.ceil(remaining / dt - 1e-9))
             dt = remaining / steps
             if self.reorder_every and self.substeps % self.reorder_every == 0:
-                self.grid.build()
                 self.grid.reorder(self.persistent_fields())
             self.scheme.substep(dt)
             self.substeps += 1

@@ -169,8 +169,8 @@ class HeatBudget:
             vi = s.mass[i] / s.density[i]
             c = vi * k.w(0.0, hi)
             grad = ti.math.vec3(0.0)
-            for n in range(g.neighbor_count[i]):
-                j = g.neighbors[i, n]
+            for p in range(g.first[i], g.end(i)):
+                j = g.neighbors[p]
                 rij = g.offset(s.position[i], s.position[j])
                 r = rij.norm()
                 vj = s.mass[j] / s.density[j]

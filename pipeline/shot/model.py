@@ -208,7 +208,8 @@ class DfsphParams(Spec):
 
     max_density_error: Annotated[float, Field(gt=0, le=0.1)] = 0.0005  # mean |rho/rho0 - 1| of the density solve
     max_divergence_error: Annotated[float, Field(gt=0, le=1.0)] = 0.001  # mean |drho/dt| dt / rho0 of the divergence solve
-    min_iterations: Annotated[int, Field(ge=1, le=100)] = 2
+    min_iterations: Annotated[int, Field(ge=1, le=100)] = 2  # density solve (SPlisHSPlasH: 2)
+    min_divergence_iterations: Annotated[int, Field(ge=1, le=100)] = 1  # divergence solve (SPlisHSPlasH: 1)
     max_iterations: Annotated[int, Field(ge=1, le=10000)] = 100
     divergence_solve: bool = True
     warm_start: bool = True

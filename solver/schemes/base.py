@@ -29,8 +29,8 @@ def contact(ctx: ti.template(), i: ti.i32, x: ti.math.vec3, v: ti.math.vec3, bou
     boundary particles count as solids (for moving solid particles themselves)."""
     s, g = ctx.state, ctx.grid
     best, best_r = -1, 1e30
-    for n in range(g.neighbor_count[i]):
-        j = g.neighbors[i, n]
+    for p in range(g.first[i], g.end(i)):
+        j = g.neighbors[p]
         solid = s.phase[j] != LIQUID
         if ti.static(boundary_only):
             solid = s.phase[j] == BOUNDARY
@@ -72,7 +72,7 @@ class DensitySum:
         s, g = self.ctx.state, self.ctx.grid
         w = self.ctx.kernels.w(rij.norm(), hi)
         if ti.static(g.has_kernel_values):
-            g.kernel_value[i, slot] = w
+            g.kernel_value[slot] = w
         mj = s.mass[j]
         if s.phase[j] != LIQUID:
             mj = s.mass[i]  # solid ghosts carry the liquid particle's mass
@@ -127,8 +127,8 @@ class SchemeBase:
         """One force contribution at one particle (diagnosis after a blow-up)."""
         s, g = self.ctx.state, self.ctx.grid
         a = ti.math.vec3(0.0)
-        for n in range(g.neighbor_count[i]):
-            j = g.neighbors[i, n]
+        for p in range(g.first[i], g.end(i)):
+            j = g.neighbors[p]
             rij = g.offset(s.position[i], s.position[j])
             r = rij.norm()
             a += which(i, j, rij, r, self.pair_grad(i, j, rij, r))

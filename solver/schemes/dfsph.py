@@ -78,7 +78,7 @@ class Dfsph(SchemeBase):
         self._own_a2 = ti.field(ti.f32, ())  # max |a|² of gravity and the own force terms
         # V_j ∇W_ij per neighbour-list entry, from the factor pass: every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)
-        self.volume_grad = ti.Vector.field(3, ti.f32, (ctx.state.capacity, ctx.grid.max_neighbors))
+        self.volume_grad = ti.Vector.field(3, ti.f32, ctx.grid.pair_capacity)
 
     # ------------------------------------------------------------ restart
     def restart_meta(self) -> dict:
@@ -119,11 +119,11 @@ class Dfsph(SchemeBase):
                 ti.atomic_add(self.count[None], 1)
                 sum_grad = ti.math.vec3(0.0)
                 sum_sq = 0.0
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
                     rij = g.offset(s.position[i], s.position[j])
                     gv = self.volume(i, j) * self.pair_grad(i, j, rij, rij.norm())
-                    self.volume_grad[i, n] = gv
+                    self.volume_grad[p] = gv
                     sum_grad += gv
                     if s.phase[j] == LIQUID:
                         sum_sq += gv.norm_sqr()
@@ -144,8 +144,8 @@ class Dfsph(SchemeBase):
             if s.phase[i] == LIQUID:
                 div = 0.0
                 vi = s.velocity[i]
-                for n in range(g.neighbor_count[i]):
-                    div += (vi - s.velocity[g.neighbors[i, n]]).dot(self.volume_grad[i, n])
+                for p in range(g.first[i], g.end(i)):
+                    div += (vi - s.velocity[g.neighbors[p]]).dot(self.volume_grad[p])
                 step = 0.0
                 if ti.static(density):
                     res = ti.max(omega * (s.density[i] / t.rest_density[s.object[i]] - 1.0) + dt * div, 0.0)
@@ -169,9 +169,9 @@ class Dfsph(SchemeBase):
             if s.phase[i] == LIQUID:
                 ki = self.kval(i, density, warm) * scale
                 dv = ti.math.vec3(0.0)
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
-                    gw = self.volume_grad[i, n]
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
+                    gw = self.volume_grad[p]
                     if s.phase[j] == LIQUID:
                         dv += (ki + self.kval(j, density, warm) * scale) * gw
                     else:
@@ -223,6 +223,7 @@ class Dfsph(SchemeBase):
         the increments restart from zero), then Jacobi iterations to the tolerance."""
         p = self.params
         tol = p.max_density_error if density else p.max_divergence_error
+        min_iterations = p.min_iterations if density else p.min_divergence_iterations
         # a term may hold dt far below the scheme's own step (stiff explicit viscosity or elasticity):
         # the standing density error is then removed over the scheme's step, not within one tiny dt
         # (whose velocity kick, error · h / dt, would blow the fluid apart)
@@ -234,7 +235,7 @@ class Dfsph(SchemeBase):
         else:
             self.reset(density)
         it = 0
-        while it < p.max_iterations and (err > tol or it < p.min_iterations):
+        while it < p.max_iterations and (err > tol or it < min_iterations):
             self.correct(dt, density, 1.0, False)
             err = float(self.residual(dt, density, omega))
             it += 1
@@ -260,8 +261,8 @@ class Dfsph(SchemeBase):
             if s.phase[i] == LIQUID:
                 own = self.gravity
                 limited = ti.math.vec3(0.0)
-                for n in range(g.neighbor_count[i]):  # one walk of the list for every term
-                    j = g.neighbors[i, n]
+                for p in range(g.first[i], g.end(i)):  # one walk of the list for every term
+                    j = g.neighbors[p]
                     rij = g.offset(s.position[i], s.position[j])
                     r = rij.norm()
                     grad = self.pair_grad(i, j, rij, r)

@@ -72,8 +72,8 @@ class Wcsph(SchemeBase):
             a = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
                 a = self.gravity
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
                     rij = g.offset(s.position[i], s.position[j])
                     r = rij.norm()
                     grad = self.pair_grad(i, j, rij, r)  # once for the pressure and every term

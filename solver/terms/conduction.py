@@ -73,8 +73,8 @@ class Conduction(HeatTerm):
             vi = s.mass[i] / s.density[i]
             ti_ = s.temperature[i]
             q = 0.0
-            for n in range(g.neighbor_count[i]):
-                j = g.neighbors[i, n]
+            for p in range(g.first[i], g.end(i)):
+                j = g.neighbors[p]
                 kj = t.conductivity[s.object[j]]
                 if ki > 0.0 and kj > 0.0:
                     rij = g.offset(s.position[i], s.position[j])

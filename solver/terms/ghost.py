@@ -51,8 +51,8 @@ class GhostSph(Term):
             if rho < self.air_below * rho0:
                 xi, hi = s.position[i], s.h[i]
                 half = s.radius[i]  # half a spacing (radius = spacing / 2)
-                for n in range(g.neighbor_count[i]):
-                    rij = g.offset(xi, s.position[g.neighbors[i, n]])
+                for p in range(g.first[i], g.end(i)):
+                    rij = g.offset(xi, s.position[g.neighbors[p]])
                     if g.occupied(g.wrap(xi + rij), half, i) == 0:  # the reflection of j through i is air
                         extra += s.mass[i] * k.w(rij.norm(), hi)
                 # the air fills the support's deficit, never more: on a lattice a drift of a quarter
@@ -70,8 +70,8 @@ class GhostSph(Term):
                 s.nearest_key[j] = ti.i64(NO_LIQUID)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
                     if s.phase[j] != LIQUID:
                         r = g.offset(s.position[i], s.position[j]).norm()
                         q = ti.cast(r / s.h[i] * 16777216.0, ti.i64)

@@ -104,8 +104,8 @@ class ImplicitViscosity(ExplicitViscosity):
             D = ti.Matrix.identity(ti.f32, 3) * s.mass[i]
             if s.phase[i] == LIQUID:
                 vi = s.velocity[i]
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
                     B, beta, vw, solid = self.pair(i, j)
                     if solid:
                         res += beta * (B @ (vw - vi))
@@ -148,8 +148,8 @@ class ImplicitViscosity(ExplicitViscosity):
             if s.phase[i] == LIQUID:
                 pi = self.p[i]
                 out = s.mass[i] * pi
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
                     B, beta_w, vw, solid = self.pair(i, j)
                     if solid:
                         out += dt * beta_w * (B @ pi)

@@ -80,8 +80,8 @@ class PhaseChange(HeatTerm):
             if s.phase[i] == SOLID:
                 acc = ti.math.vec3(0.0)
                 hi = s.h[i]
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
                     if s.phase[j] == SOLID and s.object[j] == s.object[i]:
                         rij = g.offset(s.position[i], s.position[j])
                         r = rij.norm()

@@ -34,9 +34,9 @@ class Xsph(Term):
             vi = s.velocity[i]
             dv = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
-                for n in range(g.neighbor_count[i]):
-                    j = g.neighbors[i, n]
-                    w = g.kernel_value[i, n]  # W(r_ij, h_i) of this substep's density pass
+                for p in range(g.first[i], g.end(i)):
+                    j = g.neighbors[p]
+                    w = g.kernel_value[p]  # W(r_ij, h_i) of this substep's density pass
                     if s.phase[j] == LIQUID:
                         dv += s.mass[j] / s.density[j] * (s.velocity[j] - vi) * w
                     elif ti.static(self.has_ghost):

@@ -36,13 +36,19 @@ def test_equals_brute_force(periodic):
     grid = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, periodic=periodic, max_neighbors=200)
     grid.build()
     counts = grid.neighbor_count.to_numpy()
+    first = grid.first.to_numpy()
     lists = grid.neighbors.to_numpy()
     ref = brute_force_neighbors(arrays["position"].astype(np.float64), arrays["h"], 300,
                                 periodic=periodic, period=(1, 1, 1))
     for k, i in enumerate(range(300, 2000)):
-        got = set(lists[i, : counts[i]].tolist())
+        got = set(lists[first[i]: first[i] + counts[i]].tolist())
         assert got == ref[k], f"particle {i}"
     assert sum(len(r) for r in ref) > 5000  # the test is not trivially empty
+    # compact lists: the particles' slot ranges are disjoint and inside the pair array
+    start, stop = first[300:2000], first[300:2000] + counts[300:2000]
+    order = np.argsort(start, kind="stable")
+    assert np.all(start[order][1:] >= stop[order][:-1])
+    assert stop.max() <= grid.pair_capacity
 
 
 def test_overflow_is_reported():
