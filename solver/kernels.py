@@ -44,56 +44,39 @@ def viscosity_laplacian(r: ti.f32, h: ti.f32) -> ti.f32:
     return lap
 
 
+# The cubic spline's pieces are selected, not branched to: which piece a neighbour falls in is
+# unpredictable once the flow is disordered, and a mispredicted branch per pair cost more than
+# evaluating both polynomials.
 @ti.func
 def cubic(r: ti.f32, h: ti.f32) -> ti.f32:
     q = r / h
     sigma = 8.0 / (PI * h**3)
-    w = 0.0
-    if q <= 0.5:
-        w = sigma * (6.0 * (q * q * q - q * q) + 1.0)
-    elif q <= 1.0:
-        w = sigma * 2.0 * (1.0 - q) ** 3
-    return w
+    t = ti.max(1.0 - q, 0.0)  # zero outside the support
+    return sigma * ti.select(q <= 0.5, 6.0 * (q * q * q - q * q) + 1.0, 2.0 * t * t * t)
 
 
 @ti.func
 def cubic_derivative(r: ti.f32, h: ti.f32) -> ti.f32:
     q = r / h
     sigma = 8.0 / (PI * h**3)
-    d = 0.0
-    if q <= 0.5:
-        d = sigma * 6.0 * (3.0 * q * q - 2.0 * q) / h
-    elif q <= 1.0:
-        d = -sigma * 6.0 * (1.0 - q) ** 2 / h
-    return d
+    t = ti.max(1.0 - q, 0.0)
+    return sigma * 6.0 / h * ti.select(q <= 0.5, 3.0 * q * q - 2.0 * q, -t * t)
 
 
 @ti.func
 def cubic_grad(rij: ti.math.vec3, r: ti.f32, h: ti.f32) -> ti.math.vec3:
-    g = ti.math.vec3(0.0)
-    if 0.0 < r < h:
-        g = cubic_derivative(r, h) * rij / r
-    return g
+    # W'(0) = 0, so r = 0 gives a zero gradient without a branch (and r >= h gives W' = 0)
+    return cubic_derivative(r, h) / ti.max(r, 1e-30) * rij
 
 
 @ti.func
 def cubic_laplacian(r: ti.f32, h: ti.f32) -> ti.f32:
     q = r / h
     sigma = 8.0 / (PI * h**3)
-    lap = 0.0
-    if r < h:
-        second = 0.0
-        if q <= 0.5:
-            second = sigma * 6.0 * (6.0 * q - 2.0) / (h * h)
-        else:
-            second = sigma * 12.0 * (1.0 - q) / (h * h)
-        first_over_r = 0.0
-        if r > 0.0:
-            first_over_r = cubic_derivative(r, h) / r
-        else:
-            first_over_r = sigma * 6.0 * (-2.0) / (h * h)  # limit of W'(r)/r at r → 0
-        lap = second + 2.0 * first_over_r
-    return lap
+    second = sigma * 6.0 / (h * h) * ti.select(q <= 0.5, 6.0 * q - 2.0, 2.0 * (1.0 - q))
+    # W'(r) / r, with its limit −12 σ / h² at r → 0
+    first_over_r = ti.select(r > 0.0, cubic_derivative(r, h) / ti.max(r, 1e-30), sigma * 6.0 * (-2.0) / (h * h))
+    return ti.select(r < h, second + 2.0 * first_over_r, 0.0)
 
 
 @ti.data_oriented

@@ -4,7 +4,7 @@ With normalised density ρ̂_i = ρ_i / ρ0_i, volumes V_j = m_j / ρ0_j (a soli
 liquid particle's mass, V = m_i / ρ0_i: the ghost-mass boundary of the WCSPH scheme, Akinci-style
 in the pressure: its κ is the liquid particle's, applied once), each substep is
 
-    neighbours, ρ_i (eq. 2 with solid ghosts and the density terms), the DFSPH factor
+    neighbours, ρ_i (eq. 2 with solid ghosts and the density terms) and, in the same walk, the factor
         α_i = 1 / ( |Σ_j V_j ∇W_ij|² + Σ_{j liquid} |V_j ∇W_ij|² )
     divergence solve: Dρ̂_i/Dt = Σ_j V_j (v_i − v_j)·∇W_ij → 0 (compression only) on v
     non-pressure accelerations (gravity, the terms' accel_pair), v* = v + a Δt, the terms'
@@ -42,6 +42,8 @@ from ..state import LIQUID
 from ..terms.base import Term
 from .base import SchemeBase
 
+FactorSums = ti.types.vector(5, ti.f32)  # ρ, Σ V_j ∇W_ij (3), Σ_liquid |V_j ∇W_ij|²
+
 MIN_NEIGHBOURS_DIVERGENCE = 20  # fewer (3D): a splash or surface particle, left out of the divergence solve
 
 
@@ -76,9 +78,10 @@ class Dfsph(SchemeBase):
         self.own_force_terms = [t for t in self.force_terms if type(t).dt_limit is Term.dt_limit]
         self.limited_force_terms = [t for t in self.force_terms if type(t).dt_limit is not Term.dt_limit]
         self._own_a2 = ti.field(ti.f32, ())  # max |a|² of gravity and the own force terms
-        # V_j ∇W_ij per neighbour-list entry, from the factor pass: every solver iteration reads it
+        # V_j ∇W_ij per pair slot, from the build (DensityAndFactor): every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)
         self.volume_grad = ti.Vector.field(3, ti.f32, ctx.grid.pair_capacity)
+        ctx.grid.attach(DensityAndFactor(self.density_sum, self))  # α needs no density: one walk for both
 
     # ------------------------------------------------------------ restart
     def restart_meta(self) -> dict:
@@ -108,30 +111,6 @@ class Dfsph(SchemeBase):
     def kappa(self, i: ti.i32) -> ti.f32:
         s, t = self.ctx.state, self.ctx.tables
         return s.pressure[i] / t.rest_density[s.object[i]]
-
-    # ------------------------------------------------------------ factor
-    @ti.kernel
-    def factor(self):
-        s, g = self.ctx.state, self.ctx.grid
-        self.count[None] = 0
-        for i in range(s.n_boundary, s.n):
-            if s.phase[i] == LIQUID:
-                ti.atomic_add(self.count[None], 1)
-                sum_grad = ti.math.vec3(0.0)
-                sum_sq = 0.0
-                for p in range(g.first[i], g.end(i)):
-                    j = g.neighbors[p]
-                    rij = g.offset(s.position[i], s.position[j])
-                    gv = self.volume(i, j) * self.pair_grad(i, j, rij, rij.norm())
-                    self.volume_grad[p] = gv
-                    sum_grad += gv
-                    if s.phase[j] == LIQUID:
-                        sum_sq += gv.norm_sqr()
-                denom = sum_grad.norm_sqr() + sum_sq
-                a = 0.0
-                if denom > 1e-9:
-                    a = 1.0 / denom
-                s.dfsph_alpha[i] = a
 
     # ------------------------------------------------------------ one Jacobi solver for both constraints
     @ti.kernel
@@ -282,6 +261,15 @@ class Dfsph(SchemeBase):
         self.forces()
         self.measure()
 
+    def build_and_density(self) -> None:
+        """Neighbour lists, density and the DFSPH factor α with V_j ∇W_ij per pair, in one pass."""
+        self.count[None] = 0  # the visitor counts the liquid particles
+        super().build_and_density()
+
+    def density(self) -> None:
+        self.count[None] = 0
+        super().density()
+
     def substep(self, dt: float) -> None:
         p = self.params
         self.build_and_density()
@@ -289,7 +277,6 @@ class Dfsph(SchemeBase):
             t.begin_substep(dt)
         for t in self.terms:
             t.after_density()
-        self.factor()
         liquid = int(self.count[None]) > 0  # nothing to solve without liquid (an elastic solid alone)
         if p.divergence_solve and liquid:
             it, err = self.solve(dt, False)
@@ -323,3 +310,42 @@ class Dfsph(SchemeBase):
             own.append(self.force_factor * math.sqrt(dx / own_a))
         self._own_dt = min(min(own, default=float("inf")), self.ctx.solver.dt_max)
         return out
+
+
+@ti.data_oriented
+class DensityAndFactor:
+    """The neighbour build's visitor for DFSPH: the scheme's density sum and, in the same walk of each
+    new list, the factor α_i = 1 / (|Σ_j V_j ∇W_ij|² + Σ_{j liquid} |V_j ∇W_ij|²), keeping V_j ∇W_ij at
+    every pair slot for the solver iterations (positions do not move until the solves are done).
+    Counts the liquid particles (the mean errors' denominator)."""
+
+    def __init__(self, density_sum, scheme):
+        self.density_sum = density_sum
+        self.scheme = scheme
+
+    @ti.func
+    def begin(self, i: ti.i32) -> FactorSums:
+        return FactorSums(self.density_sum.begin(i), 0.0, 0.0, 0.0, 0.0)
+
+    @ti.func
+    def pair(self, i: ti.i32, j: ti.i32, slot: ti.i32, rij: ti.math.vec3, hi: ti.f32, acc: FactorSums) -> FactorSums:
+        sc = self.scheme
+        rho = self.density_sum.pair(i, j, slot, rij, hi, acc[0])
+        gv = sc.volume(i, j) * sc.pair_grad(i, j, rij, rij.norm())
+        sc.volume_grad[slot] = gv
+        sq = 0.0
+        if sc.ctx.state.phase[j] == LIQUID:
+            sq = gv.norm_sqr()
+        return FactorSums(rho, acc[1] + gv[0], acc[2] + gv[1], acc[3] + gv[2], acc[4] + sq)
+
+    @ti.func
+    def end(self, i: ti.i32, count: ti.i32, acc: FactorSums):
+        s = self.scheme.ctx.state
+        self.density_sum.end(i, count, acc[0])
+        if s.phase[i] == LIQUID:
+            ti.atomic_add(self.scheme.count[None], 1)
+            denom = acc[1] * acc[1] + acc[2] * acc[2] + acc[3] * acc[3] + acc[4]
+            a = 0.0
+            if denom > 1e-9:
+                a = 1.0 / denom
+            s.dfsph_alpha[i] = a
