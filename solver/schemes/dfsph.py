@@ -120,12 +120,12 @@ class Dfsph(SchemeBase):
         s, g, t = self.ctx.state, self.ctx.grid, self.ctx.tables
         self.err[None] = 0.0
         for i in range(s.n_boundary, s.n):
+            step = 0.0  # solids keep a zero step: correct() then needs no phase test per pair
             if s.phase[i] == LIQUID:
                 div = 0.0
                 vi = s.velocity[i]
                 for p in range(g.first[i], g.end(i)):
                     div += (vi - s.velocity[g.neighbors[p]]).dot(self.volume_grad[p])
-                step = 0.0
                 if ti.static(density):
                     res = ti.max(omega * (s.density[i] / t.rest_density[s.object[i]] - 1.0) + dt * div, 0.0)
                     step = res * s.dfsph_alpha[i] / (dt * dt)
@@ -136,7 +136,7 @@ class Dfsph(SchemeBase):
                         res = 0.0
                     step = res * s.dfsph_alpha[i] / dt
                     ti.atomic_add(self.err[None], ti.cast(res * dt, ti.f64))
-                s.dfsph_step[i] = step
+            s.dfsph_step[i] = step
         return self.err[None] / ti.max(ti.cast(self.count[None], ti.f64), 1.0)
 
     @ti.kernel
@@ -148,13 +148,8 @@ class Dfsph(SchemeBase):
             if s.phase[i] == LIQUID:
                 ki = self.kval(i, density, warm) * scale
                 dv = ti.math.vec3(0.0)
-                for p in range(g.first[i], g.end(i)):
-                    j = g.neighbors[p]
-                    gw = self.volume_grad[p]
-                    if s.phase[j] == LIQUID:
-                        dv += (ki + self.kval(j, density, warm) * scale) * gw
-                    else:
-                        dv += ki * gw
+                for p in range(g.first[i], g.end(i)):  # a solid j has κ_j = 0 (zero step, see residual)
+                    dv += (ki + self.kval(g.neighbors[p], density, warm) * scale) * self.volume_grad[p]
                 s.dfsph_dv[i] = -dt * dv
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
