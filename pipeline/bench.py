@@ -2,7 +2,7 @@
 
 Prints, per run: particles, substeps, simulated s, loop wall s (set-up and compile apart), wall s
 per simulated s, particle-steps per s, mean and max compression |ρ/ρ0 − 1|⁺ at the end, front x;
-and a per-phase profile of one substep. Writes out/bench/solver.json and solver.png.
+and a per-phase profile of a substep, measured in place. Writes out/bench/solver.json and solver.png.
 A benchmark, never a test: tests do not assert wall time.
 """
 
@@ -57,39 +57,66 @@ def run_dambreak(size: str, arch: str, sim_time: float | None = None) -> dict:
     }
 
 
-def profile_substep(sim, repeats: int = 20) -> dict:
-    """Milliseconds per phase of one substep (each phase synchronised), averaged."""
+# what a substep launches, by object: (method, label); methods an object lacks are skipped
+_PROFILED = {
+    "grid": [("build", "neighbour build + density"), ("reorder", "cell-order sort")],
+    "scheme": [("pressure", "pressure"), ("accelerations", "forces"), ("forces", "forces"),
+               ("residual", "pressure solve: residual"), ("correct", "pressure solve: correct"),
+               ("reset", "pressure solve: reset"), ("integrate_velocity", "integrate"),
+               ("integrate_position", "integrate"), ("_measure", "measure")],
+    "term": [("begin_substep", "{} (begin)"), ("after_density", "{} (after density)"),
+             ("after_velocity", "{} (after velocity)"), ("end_substep", "{} (end)")],
+}
+
+
+def profile_substep(sim, sim_time: float = 0.01) -> dict:
+    """Milliseconds per substep by phase, measured in place over the real substeps of `sim_time`
+    more seconds of the run (every phase synchronised; caches as the run leaves them, which an
+    isolated repeat of one kernel would not). For a DFSPH scheme the build includes the factor α;
+    `other` is what the Python loop adds between the phases."""
     import taichi as ti
 
-    scheme, grid = sim.scheme, sim.grid
-    if not hasattr(scheme, "pressure"):  # iterative schemes: the whole substep only
-        return {"substep": round(_time_it(lambda: scheme.substep(1e-6), repeats), 3)}
-    phases = {"neighbour build": grid.build, "density": scheme.density}
+    totals: dict[str, float] = {}
+    wrapped = []
+
+    def wrap(obj, name: str, label: str) -> None:
+        method = getattr(obj, name, None)
+        if method is None or name in vars(obj):
+            return
+
+        def timed(*a, **k):
+            ti.sync()
+            t0 = time.perf_counter()
+            out = method(*a, **k)
+            ti.sync()
+            totals[label] = totals.get(label, 0.0) + time.perf_counter() - t0
+            return out
+
+        setattr(obj, name, timed)
+        wrapped.append((obj, name))
+
+    for name, label in _PROFILED["grid"]:
+        wrap(sim.grid, name, label)
+    for name, label in _PROFILED["scheme"]:
+        wrap(sim.scheme, name, label)
     for t in sim.terms:
-        if t.has("after_density"):
-            phases[f"{t.name} (after density)"] = t.after_density
-    phases["pressure"] = scheme.pressure
-    phases["forces"] = scheme.accelerations
-    dt = 1e-6
-    phases["integrate"] = lambda: (scheme.integrate_velocity(dt), scheme.integrate_position(dt))
-    for t in sim.terms:
-        if t.has("after_velocity"):
-            phases[f"{t.name} (after velocity)"] = (lambda t=t: t.after_velocity(dt))
-    phases["measure + checks"] = lambda: (scheme.measure(), sim._check(1001))
-    return {name: round(_time_it(fn, repeats), 3) for name, fn in phases.items()}
-
-
-def _time_it(fn, repeats: int) -> float:
-    """Milliseconds per call, synchronised."""
-    import taichi as ti
-
-    fn()
-    ti.sync()
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    ti.sync()
-    return (time.perf_counter() - t0) / repeats * 1e3
+        for name, label in _PROFILED["term"]:
+            if t.has(name):
+                wrap(t, name, label.format(t.name))
+    try:
+        steps0 = sim.substeps
+        ti.sync()
+        t0 = time.perf_counter()
+        sim.advance_to(sim.time + sim_time, 9999)
+        ti.sync()
+        wall = time.perf_counter() - t0
+        steps = max(sim.substeps - steps0, 1)
+    finally:
+        for obj, name in wrapped:
+            delattr(obj, name)
+    out = {label: round(v / steps * 1e3, 3) for label, v in sorted(totals.items(), key=lambda kv: -kv[1])}
+    out["other"] = round(max(wall / steps * 1e3 - sum(out.values()), 0.0), 3)
+    return out
 
 
 def run_cli(args) -> int:
@@ -124,9 +151,9 @@ def run_cli(args) -> int:
     for r in rows:
         if "profile_ms" in r:
             total = sum(r["profile_ms"].values())
-            print(f"\nprofile of one substep, {r['size']} ({total:.2f} ms):")
+            print(f"\nprofile per substep (in place), {r['size']} ({total:.2f} ms):")
             for k, v in r["profile_ms"].items():
-                print(f"  {k:28s} {v:8.3f} ms  {100 * v / total:5.1f} %")
+                print(f"  {k:30s} {v:8.3f} ms  {100 * v / total:5.1f} %")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "solver.json").write_text(json.dumps({"load_avg": os.getloadavg(), "rows": rows}, indent=2))
     _plot(rows, args.out / "solver.png")
