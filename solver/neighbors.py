@@ -1,14 +1,16 @@
 """Uniform-grid neighbour search with a counting sort, one neighbour list per substep.
 
 Every pairwise pass (density, forces, XSPH, solver iterations) walks the same list instead of
-the 27 cells again. The lists are compact: particle i's neighbours are the pair slots
-first[i] .. first[i] + neighbor_count[i] − 1 of one flat array, each block of `LIST_BLOCK`
-consecutive particles filling its own region serially (a fixed place per block, so no global scan
-is needed and the layout is deterministic). Per-pair data of later passes (W_ij, V_j ∇W_ij) is kept
-at the same slots. Rows of a fixed width instead (max_neighbors slots for ~30 neighbours) made every
-pass 2-4x slower: the used third of each row is scattered over three times the memory. The placement is parallel and then sorted by particle index inside each cell,
+the 27 cells again. The placement is parallel and then sorted by particle index inside each cell,
 so the order of every neighbour sum is deterministic on every backend. Dynamic particles are
 periodically permuted into cell order for memory locality.
+
+The lists are compact: particle i's neighbours are the pair slots first[i] .. end(i) − 1 of one
+flat array, each block of `LIST_BLOCK` consecutive particles filling its own region serially (a
+fixed place per block: no global scan, and the same layout on every run). Per-pair data of later
+passes (W_ij, V_j ∇W_ij) is kept at the same slots. Rows of a fixed width instead (max_neighbors
+slots for ~30 neighbours) made the DFSPH solver passes 2-4x slower: the used third of each row is
+spread over three times the memory.
 """
 
 
