@@ -288,12 +288,15 @@ class NeighborGrid:
         """The visitor (begin/pair/end ti.funcs) that `build(visit=True)` runs over each finished list."""
         self.visitor = visitor
 
+    def _sort_cells(self) -> None:
+        """Every particle into its cell (counting sort; `sorted`, `cell_start`, `sorted_position`)."""
+        self._count(self.state.n)
+        self._scan_and_place(self.state.n)
+
     def build(self, visit: bool = False) -> None:
         """Cells, then every dynamic particle's list; with `visit`, the attached visitor then sums
         over that particle's list in the same pass (the density, fused into the build)."""
-        s = self.state
-        self._count(s.n)
-        self._scan_and_place(s.n)
+        self._sort_cells()
         self._lists(bool(visit) and self.visitor is not None)
         over = int(self.overflow[None])
         if over:
@@ -316,8 +319,7 @@ class NeighborGrid:
         """Permute dynamic particles into the cell order of their current positions. Only the cell
         sort runs (no lists): the next build makes the lists of the permuted particles."""
         s = self.state
-        self._count(s.n)
-        self._scan_and_place(s.n)
+        self._sort_cells()
         self._cell_order(s.n_boundary, s.n)
         s.apply_order(fields, self.order, s.n_boundary, s.n)
 
