@@ -17,10 +17,14 @@ spread over three times the memory.
 import numpy as np
 import taichi as ti
 
+from .state import SPREAD_BLOCK
+
 
 SCAN_BLOCK = 4096  # cells per block of the two-level prefix sum
 LIST_BLOCK = 32  # particles per block of the list build (each block's lists are contiguous; 16 and
-                 # 32 build as fast as fixed rows, 64 and 256 took twice as long on this CPU)
+                 # 32 build as fast as fixed rows, 64 and 256 took twice as long on this CPU: Taichi
+                 # runs a range-for in tasks of >= 512 turns, so ~500 blocks made one task, one thread)
+assert SPREAD_BLOCK % LIST_BLOCK == 0
 
 class NeighborOverflow(RuntimeError):
     pass
@@ -199,7 +203,8 @@ class NeighborGrid:
         # keep this kernel out of Taichi's offline cache (every run would compile it again)
         self.overflow[None] = 0
         s = self.state
-        for b in range((s.n - s.n_boundary + LIST_BLOCK - 1) // LIST_BLOCK):  # parallel over blocks
+        for turn in range((s.n - s.n_boundary + LIST_BLOCK - 1) // LIST_BLOCK):  # parallel over blocks
+            b = s.spread_run(turn, LIST_BLOCK)  # balanced over the threads (ParticleState.spread)
             base = b * LIST_BLOCK * self.max_neighbors
             for i in range(s.n_boundary + b * LIST_BLOCK, ti.min(s.n_boundary + (b + 1) * LIST_BLOCK, s.n)):
                 xi = s.position[i]
@@ -248,7 +253,8 @@ class NeighborGrid:
     def revisit(self):
         """The attached visitor over the lists of the last build (positions unchanged since)."""
         s = self.state
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             self._visit(i, s.position[i], s.h[i])
 
     @ti.func

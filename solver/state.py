@@ -5,6 +5,11 @@ Layout: indices [0, n_boundary) hold static boundary particles (collider and wal
 free room for particles that later terms add (splitting). Terms declare the extra fields they
 need; a term that is not selected allocates nothing.
 
+Loops over dynamic particles that walk neighbour lists (and the contact pass) take them in
+`spread` order, a fixed permutation of blocks: Taichi's CPU range-for gives each thread one contiguous part of the range,
+and particles in cell order are spatial neighbours whose work is alike (the liquid half of a
+melting block, the solid half), so contiguous parts can be unequal work.
+
 The active count `n` lives on the device as well as in Python: kernels that loop
 `range(s.n_boundary, s.n)` read it at run time (a plain Python int would be baked into each
 kernel when it compiles), so removing particles (evaporation, `compact`) or adding them
@@ -13,12 +18,16 @@ survivors' order and their stable ids.
 """
 
 
+import math
+
 import numpy as np
 import taichi as ti
 from taichi.lang import impl
 
 from pipeline.cache import PHASES
 
+SPREAD_BLOCK = 512  # particles per block of the balanced loop order (spread): a block's neighbours
+                   # stay hot in cache (blocks of 32 walked ~10 % slower on the 28k dam break)
 SOLID, LIQUID, BOUNDARY = PHASES["solid"], PHASES["liquid"], PHASES["boundary"]
 
 # name -> (taichi dtype, vector length or 0 for scalars, numpy dtype for the cache)
@@ -58,6 +67,7 @@ class ParticleState:
         self.capacity = int(capacity)
         self.n_boundary = 0
         self._n_device = ti.field(ti.i32, ())
+        self._spread = ti.field(ti.i32, 2)  # whole blocks of dynamic particles, their stride
         self._n = 0
         self._keep_order = ti.field(ti.i32, self.capacity)
         self._kept = ti.field(ti.i32, ())
@@ -86,6 +96,31 @@ class ParticleState:
     def n(self, value: int) -> None:
         self._n = int(value)
         self._n_device[None] = self._n
+        blocks = (self._n - self.n_boundary) // SPREAD_BLOCK
+        self._spread[0], self._spread[1] = blocks, _golden_stride(blocks)
+
+    @ti.func
+    def spread_block(self, turn: ti.i32) -> ti.i32:
+        """The block of dynamic particles taken at this turn: b -> b * stride mod blocks, a
+        permutation of the whole blocks (a partial last block keeps its place)."""
+        blocks = self._spread[0]
+        b = turn
+        if turn < blocks:
+            b = ti.cast(ti.cast(turn, ti.i64) * self._spread[1] % blocks, ti.i32)
+        return b
+
+    @ti.func
+    def spread_run(self, turn: ti.i32, run: ti.template()) -> ti.i32:
+        """The run of `run` consecutive dynamic particles (0 = the first) taken at this turn of a
+        loop over runs: whole blocks in `spread_block` order, runs in order inside a block (a block
+        keeps its particles' cache lines, and their neighbours', together)."""
+        per = SPREAD_BLOCK // run
+        return self.spread_block(turn // per) * per + turn % per
+
+    @ti.func
+    def spread(self, turn: ti.i32) -> ti.i32:
+        """The dynamic particle taken at this turn of a loop over [n_boundary, n)."""
+        return self.n_boundary + self.spread_run(turn - self.n_boundary, 1)
 
     @property
     def n_dynamic(self) -> int:
@@ -122,7 +157,8 @@ class ParticleState:
         count = len(arrays["id"])
         if count > self.capacity:
             raise ValueError(f"{count} particles exceed the capacity {self.capacity}")
-        self.n, self.n_boundary = count, n_boundary
+        self.n_boundary = n_boundary
+        self.n = count  # after n_boundary: the spread order counts the dynamic particles
         for name, (dtype, width, _) in {**CORE_FIELDS, **SOLVER_FIELDS}.items():
             field = getattr(self, name)
             shape = (self.capacity, width) if width else (self.capacity,)
@@ -145,6 +181,18 @@ class ParticleState:
         for name, np_dtype in self.cached.items():
             out[name] = getattr(self, name).to_numpy()[: self.n].astype(np_dtype, copy=False)
         return out
+
+
+def _golden_stride(blocks: int) -> int:
+    """The stride coprime to `blocks` nearest blocks / φ: b -> b * stride mod blocks is then a
+    permutation whose every contiguous part samples the whole range about evenly (a Kronecker
+    sequence): for 64 to 40,000 blocks each half of the turns takes 40-60 % of its blocks from each
+    half of the range, and each quarter at least 15 % from each quarter."""
+    target = blocks / ((1 + 5 ** 0.5) / 2)
+    for stride in sorted(range(1, max(blocks, 2)), key=lambda c: abs(c - target)):
+        if math.gcd(stride, blocks) == 1:
+            return stride
+    return 1
 
 
 def _np_dtype(ti_dtype):

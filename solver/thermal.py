@@ -164,7 +164,8 @@ class HeatBudget:
     @ti.kernel
     def _surface(self):
         s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             hi = s.h[i]
             vi = s.mass[i] / s.density[i]
             c = vi * k.w(0.0, hi)

@@ -145,7 +145,8 @@ class SchemeBase:
     @ti.kernel
     def integrate_position(self, dt: ti.f32):
         s, g = self.ctx.state, self.ctx.grid
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             if s.phase[i] == LIQUID:
                 x, v = contact(self.ctx, i, s.position[i] + s.velocity[i] * dt, s.velocity[i], False)
                 s.position[i] = g.wrap(x)

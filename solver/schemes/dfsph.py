@@ -119,7 +119,8 @@ class Dfsph(SchemeBase):
         mean s over the liquid (the density solve: dimensionless; the divergence solve: × dt)."""
         s, g, t = self.ctx.state, self.ctx.grid, self.ctx.tables
         self.err[None] = 0.0
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             step = 0.0  # solids keep a zero step: correct() then needs no phase test per pair
             if s.phase[i] == LIQUID:
                 div = 0.0
@@ -144,7 +145,8 @@ class Dfsph(SchemeBase):
         """v_i −= Δt Σ V_j (κ_i + κ_j) ∇W_ij with κ this iteration's step, or (warm) the last substep's
         increments scaled, for particles that the last residual found compressed (step > 0)."""
         s, g, t = self.ctx.state, self.ctx.grid, self.ctx.tables
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             if s.phase[i] == LIQUID:
                 ki = self.kval(i, density, warm) * scale
                 dv = ti.math.vec3(0.0)
@@ -230,7 +232,8 @@ class Dfsph(SchemeBase):
     def forces(self):
         s, g = self.ctx.state, self.ctx.grid
         self._own_a2[None] = 0.0
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             a = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
                 own = self.gravity

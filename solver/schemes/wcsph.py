@@ -68,7 +68,8 @@ class Wcsph(SchemeBase):
     @ti.kernel
     def accelerations(self):
         s, g = self.ctx.state, self.ctx.grid
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             a = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
                 a = self.gravity

@@ -68,7 +68,8 @@ class Conduction(HeatTerm):
     @ti.kernel
     def conduct(self):
         s, g, k, t = self.ctx.state, self.ctx.grid, self.ctx.kernels, self.budget.tables
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             ki = t.conductivity[s.object[i]]
             vi = s.mass[i] / s.density[i]
             ti_ = s.temperature[i]

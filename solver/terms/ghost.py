@@ -68,7 +68,8 @@ class GhostSph(Term):
         for j in range(s.n):
             if s.phase[j] != LIQUID:
                 s.nearest_key[j] = ti.i64(NO_LIQUID)
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             if s.phase[i] == LIQUID:
                 for p in range(g.first[i], g.end(i)):
                     j = g.neighbors[p]

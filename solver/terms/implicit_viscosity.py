@@ -99,7 +99,8 @@ class ImplicitViscosity(ExplicitViscosity):
         `forward`: take the explicit step v = v* + Δt a(v*) instead (auto, small Δt)."""
         s, g = self.ctx.state, self.ctx.grid
         self.sums[3] = 0.0
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             res = ti.math.vec3(0.0)
             D = ti.Matrix.identity(ti.f32, 3) * s.mass[i]
             if s.phase[i] == LIQUID:
@@ -143,7 +144,8 @@ class ImplicitViscosity(ExplicitViscosity):
             if s.phase[i] == LIQUID:
                 self.p[i] = self.z[i] + beta * self.p[i]
         total = ti.cast(0.0, ti.f64)
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             out = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
                 pi = self.p[i]

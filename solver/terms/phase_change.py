@@ -76,7 +76,8 @@ class PhaseChange(HeatTerm):
         """Outward colour-field normal of each solid particle from its own object's solids
         (the device twin of simulate.solid_normals, for particles that have just set)."""
         s, g = self.ctx.state, self.ctx.grid
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             if s.phase[i] == SOLID:
                 acc = ti.math.vec3(0.0)
                 hi = s.h[i]

@@ -30,7 +30,8 @@ class Xsph(Term):
     @ti.kernel
     def smooth(self):
         s, g = self.ctx.state, self.ctx.grid
-        for i in range(s.n_boundary, s.n):
+        for turn in range(s.n_boundary, s.n):
+            i = s.spread(turn)
             vi = s.velocity[i]
             dv = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
