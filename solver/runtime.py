@@ -25,6 +25,14 @@ def _cuda_driver_present() -> bool:
     return ctypes.util.find_library("cuda") is not None or Path("/usr/local/nvidia/lib64/libcuda.so.1").exists()
 
 
+def loop_threads() -> int:
+    """How many threads a CPU range-for splits into contiguous parts (1 on a GPU)."""
+    import taichi as ti
+
+    cfg = ti.lang.impl.current_cfg()
+    return int(cfg.cpu_max_num_threads) if cfg.arch in (ti.x64, ti.arm64) else 1
+
+
 def init(arch: str = "auto", *, debug: bool = False) -> str:
     """Initialise Taichi once for this process; returns the arch name actually used.
 

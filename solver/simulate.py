@@ -259,6 +259,7 @@ class Simulation:
         # (measured in its last substep; a fresh prime would measure them one move later)
         self._resume_limits = [tuple(x) for x in meta["next_dt_limits"]] if "next_dt_limits" in meta else None
         self.reorder_every = sol.reorder_every
+        self._threads = runtime.loop_threads()
         self._primed = False
 
     def _sound_speed(self) -> float:
@@ -298,6 +299,7 @@ class Simulation:
         """Substeps until `t_end`; returns how many."""
         sol = self.shot.spec.solver
         count = 0
+        self.state.choose_loop_order(self._threads)  # at each frame's start: the same in a resumed run
         if not self._primed:
             self.scheme.prime()
             self._primed = True
@@ -313,6 +315,7 @@ class Simulation:
             dt = remaining / steps
             if self.reorder_every and self.substeps % self.reorder_every == 0:
                 self.grid.reorder(self.persistent_fields())
+                self.state.choose_loop_order(self._threads)
             self.scheme.substep(dt)
             self.substeps += 1
             count += 1

@@ -6,9 +6,11 @@ free room for particles that later terms add (splitting). Terms declare the extr
 need; a term that is not selected allocates nothing.
 
 Loops over dynamic particles that walk neighbour lists (and the contact pass) take them in
-`spread` order, a fixed permutation of blocks: Taichi's CPU range-for gives each thread one contiguous part of the range,
-and particles in cell order are spatial neighbours whose work is alike (the liquid half of a
-melting block, the solid half), so contiguous parts can be unequal work.
+`spread` order. Taichi's CPU range-for gives each thread one contiguous part of the range, and
+particles in cell order are spatial neighbours whose work is alike: in a melting block the liquid
+part does the forces and the solid part does not. When the threads' parts hold unequal liquid,
+`choose_loop_order` turns on a fixed permutation of blocks; otherwise the order stays natural
+(better cache reuse).
 
 The active count `n` lives on the device as well as in Python: kernels that loop
 `range(s.n_boundary, s.n)` read it at run time (a plain Python int would be baked into each
@@ -26,8 +28,10 @@ from taichi.lang import impl
 
 from pipeline.cache import PHASES
 
-SPREAD_BLOCK = 512  # particles per block of the balanced loop order (spread): a block's neighbours
-                   # stay hot in cache (blocks of 32 walked ~10 % slower on the 28k dam break)
+SPREAD_BLOCK = 2048  # particles per block of the spread order: a block's neighbours stay hot in
+                     # cache (forced on a uniform 28k DFSPH flow it still costs ~6 % per substep)
+SPREAD_IMBALANCE = 0.1  # spread when a thread's part holds this much more liquid than the mean
+                        # (a half-solid 28k dam break: 7-10 % less wall time per substep)
 SOLID, LIQUID, BOUNDARY = PHASES["solid"], PHASES["liquid"], PHASES["boundary"]
 
 # name -> (taichi dtype, vector length or 0 for scalars, numpy dtype for the cache)
@@ -68,6 +72,7 @@ class ParticleState:
         self.n_boundary = 0
         self._n_device = ti.field(ti.i32, ())
         self._spread = ti.field(ti.i32, 2)  # whole blocks of dynamic particles, their stride
+        self.spread_on = False
         self._n = 0
         self._keep_order = ti.field(ti.i32, self.capacity)
         self._kept = ti.field(ti.i32, ())
@@ -96,8 +101,24 @@ class ParticleState:
     def n(self, value: int) -> None:
         self._n = int(value)
         self._n_device[None] = self._n
-        blocks = (self._n - self.n_boundary) // SPREAD_BLOCK
+        self.set_loop_order(self.spread_on)
+
+    def set_loop_order(self, spread: bool) -> None:
+        """Spread order on or off (off: no whole blocks, `spread` is the identity)."""
+        self.spread_on = bool(spread)
+        blocks = (self._n - self.n_boundary) // SPREAD_BLOCK if self.spread_on else 0
         self._spread[0], self._spread[1] = blocks, _golden_stride(blocks)
+
+    def choose_loop_order(self, threads: int) -> bool:
+        """Spread order when one of `threads` contiguous parts of the dynamic range holds more than
+        SPREAD_IMBALANCE above the mean count of liquid particles (the liquid-only passes' work:
+        forces, XSPH, the pressure solves), else natural order. Deterministic: a function of the
+        phases, called at the same substeps in a resumed run as in an uninterrupted one."""
+        liquid = self.phase.to_numpy()[self.n_boundary:self._n] == LIQUID
+        counts = [int(part.sum()) for part in np.array_split(liquid, max(int(threads), 1))]
+        mean = sum(counts) / len(counts)
+        self.set_loop_order(mean > 0 and max(counts) > (1.0 + SPREAD_IMBALANCE) * mean)
+        return self.spread_on
 
     @ti.func
     def spread_block(self, turn: ti.i32) -> ti.i32:

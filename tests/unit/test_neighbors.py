@@ -51,6 +51,25 @@ def test_equals_brute_force(periodic):
     assert stop.max() <= grid.pair_capacity
 
 
+def test_spread_order_builds_the_same_lists():
+    from solver.state import SPREAD_BLOCK
+
+    h = 0.1
+    n_dynamic = 3 * SPREAD_BLOCK + 100  # three whole blocks to permute, and a partial one
+    state, _ = make_state(300, n_dynamic, h, seed=3)
+    lists = {}
+    for spread in (False, True):
+        grid = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, max_neighbors=200)  # no lists left from before
+        state.set_loop_order(spread)
+        assert state.spread_on == spread and int(state._spread[0]) == (3 if spread else 0)
+        grid.build()
+        first, count = grid.first.to_numpy(), grid.neighbor_count.to_numpy()
+        nbrs = grid.neighbors.to_numpy()
+        lists[spread] = [nbrs[first[i]: first[i] + count[i]].tolist() for i in range(300, 300 + n_dynamic)]
+    assert lists[True] == lists[False]  # same neighbours in the same order, every particle
+    assert sum(map(len, lists[True])) > 10 * n_dynamic
+
+
 def test_overflow_is_reported():
     from solver.neighbors import NeighborOverflow
 

@@ -1,5 +1,6 @@
 """ParticleState's balanced loop order (`spread`): a permutation of the dynamic particles, whose
-every contiguous part of turns (what one CPU thread runs) samples the whole range."""
+every contiguous part of turns (what one CPU thread runs) samples the whole range, turned on only
+where the threads' parts would hold unequal liquid."""
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from solver import runtime
 
 runtime.init("cpu")
 from solver.neighbors import LIST_BLOCK  # noqa: E402
-from solver.state import SPREAD_BLOCK, ParticleState  # noqa: E402
+from solver.state import LIQUID, SOLID, SPREAD_BLOCK, ParticleState  # noqa: E402
 
 N_BOUNDARY = 300
 CAPACITY = N_BOUNDARY + 64 * SPREAD_BLOCK + 77
@@ -35,6 +36,7 @@ def test_spread_is_a_balanced_permutation(state, n_dynamic):
     runs = ti.field(ti.i32, CAPACITY)
     state.n_boundary = N_BOUNDARY
     state.n = N_BOUNDARY + n_dynamic
+    state.set_loop_order(True)
     _orders(state, particles, runs)
     order = particles.to_numpy()[:n_dynamic]
     n_runs = -(-n_dynamic // LIST_BLOCK)
@@ -55,3 +57,26 @@ def test_spread_is_a_balanced_permutation(state, n_dynamic):
         for q in np.array_split(order, 4):  # and for four threads
             hist = np.histogram(q, bins=4, range=(N_BOUNDARY, N_BOUNDARY + n_dynamic))[0] / len(q)
             assert hist.min() >= 0.15, hist
+
+
+def test_spread_only_where_the_threads_parts_are_unequal(state):
+    particles = ti.field(ti.i32, CAPACITY)
+    runs = ti.field(ti.i32, CAPACITY)
+    n_dynamic = 20 * SPREAD_BLOCK
+    state.n_boundary = N_BOUNDARY
+    state.n = N_BOUNDARY + n_dynamic
+    phase = np.full(CAPACITY, LIQUID, np.int32)
+    state.phase.from_numpy(phase)
+    assert not state.choose_loop_order(2)  # all liquid: natural order
+    _orders(state, particles, runs)
+    np.testing.assert_array_equal(particles.to_numpy()[:n_dynamic], np.arange(N_BOUNDARY, N_BOUNDARY + n_dynamic))
+    phase[N_BOUNDARY:N_BOUNDARY + n_dynamic // 2] = SOLID  # a half-solid block: one thread would idle
+    state.phase.from_numpy(phase)
+    assert not state.choose_loop_order(1)  # one thread: nothing to balance
+    assert state.choose_loop_order(2)
+    state.n = N_BOUNDARY + n_dynamic - 5  # a change of count (removal) keeps the order, new blocks
+    assert state.spread_on and state._spread[0] == (n_dynamic - 5) // SPREAD_BLOCK
+    state.n = N_BOUNDARY + n_dynamic
+    phase[N_BOUNDARY:N_BOUNDARY + n_dynamic] = SOLID
+    state.phase.from_numpy(phase)
+    assert not state.choose_loop_order(2)  # no liquid at all
