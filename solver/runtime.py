@@ -36,7 +36,10 @@ def loop_threads() -> int:
 def init(arch: str = "auto", *, debug: bool = False) -> str:
     """Initialise Taichi once for this process; returns the arch name actually used.
 
-    fast_math is off: it folds `x != x` to false and the NaN watchdog would see nothing.
+    fast_math is on: it lets LLVM reassociate float sums (Taichi 1.7.4 sets reassoc, ninf, nsz; not
+    nnan), and only then does it vectorise the neighbour sums 8-wide (the force, XSPH and DFSPH
+    solver passes; measured on the 28k dam break: forces 8.4 -> 5.2 ms, correct 14.6 -> 8.6 ms per
+    substep). The NaN watchdog tests the bits of a float, which no fast-math flag folds.
 
     A second call with another arch re-initialises (tests run CPU only; the CLI calls once).
     """
@@ -55,7 +58,7 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
     last_error = None
     for candidate in choices:
         try:
-            ti.init(arch=candidate, default_fp=ti.f32, default_ip=ti.i32, offline_cache=True, fast_math=False,
+            ti.init(arch=candidate, default_fp=ti.f32, default_ip=ti.i32, offline_cache=True, fast_math=True,
                     offline_cache_file_path=str(cache), log_level=ti.WARN, debug=debug,
                     random_seed=0, cpu_max_num_threads=os.cpu_count())
             used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]

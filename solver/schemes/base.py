@@ -51,6 +51,13 @@ def contact(ctx: ti.template(), i: ti.i32, x: ti.math.vec3, v: ti.math.vec3, bou
     return x, v
 
 
+@ti.func
+def not_finite(x: ti.f32) -> ti.i32:
+    """1 for NaN or ±inf, read from the exponent bits (all ones): no floating-point comparison that a
+    fast-math flag could fold away."""
+    return (ti.bit_cast(x, ti.u32) & ti.u32(0x7F800000)) == ti.u32(0x7F800000)
+
+
 @ti.data_oriented
 class DensitySum:
     """ρ_i = m_i W(0, h_i) + Σ_j m_j W(r_ij, h_i) + the density terms (eq. 2; a solid neighbour is a
@@ -165,8 +172,8 @@ class SchemeBase:
             ti.atomic_max(self._a2[None], a2)
             rho = s.density[i]
             x2 = s.position[i].norm_sqr()
-            bad = ti.math.isnan(v2) or ti.math.isnan(a2) or ti.math.isnan(rho) or ti.math.isnan(x2) or (
-                v2 > 1e30) or (a2 > 1e30) or (x2 > 1e30) or ti.math.isinf(rho)
+            bad = not_finite(v2) or not_finite(a2) or not_finite(rho) or not_finite(x2) or (
+                v2 > 1e30) or (a2 > 1e30) or (x2 > 1e30)
             if bad:
                 ti.atomic_max(self._bad[None], i)
         return ti.math.vec4(self._v2[None], self._a2[None], 0.0, ti.cast(self._bad[None], ti.f32))
