@@ -114,8 +114,11 @@ class ParticleState:
         SPREAD_IMBALANCE above the mean count of liquid particles (the liquid-only passes' work:
         forces, XSPH, the pressure solves), else natural order. Deterministic: a function of the
         phases, called at the same substeps in a resumed run as in an uninterrupted one."""
+        if threads <= 1 or self._n - self.n_boundary < 2 * SPREAD_BLOCK:  # nothing to permute or balance:
+            self.set_loop_order(False)  # no copy of the phases (a GPU, a small shot)
+            return False
         liquid = self.phase.to_numpy()[self.n_boundary:self._n] == LIQUID
-        counts = [int(part.sum()) for part in np.array_split(liquid, max(int(threads), 1))]
+        counts = [int(part.sum()) for part in np.array_split(liquid, int(threads))]
         mean = sum(counts) / len(counts)
         self.set_loop_order(mean > 0 and max(counts) > (1.0 + SPREAD_IMBALANCE) * mean)
         return self.spread_on
@@ -210,8 +213,13 @@ def _golden_stride(blocks: int) -> int:
     sequence): for 64 to 40,000 blocks each half of the turns takes 40-60 % of its blocks from each
     half of the range, and each quarter at least 15 % from each quarter."""
     target = blocks / ((1 + 5 ** 0.5) / 2)
-    for stride in sorted(range(1, max(blocks, 2)), key=lambda c: abs(c - target)):
-        if math.gcd(stride, blocks) == 1:
+    lo, hi = math.floor(target), math.floor(target) + 1  # outward, nearest first: a coprime is a few steps away
+    while lo >= 1 or hi < blocks:
+        if hi >= blocks or (lo >= 1 and target - lo <= hi - target):
+            stride, lo = lo, lo - 1
+        else:
+            stride, hi = hi, hi + 1
+        if 1 <= stride < blocks and math.gcd(stride, blocks) == 1:
             return stride
     return 1
 
