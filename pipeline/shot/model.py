@@ -8,20 +8,14 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, create_model, field_validator, model_validator
 
-from .render import RenderSpec
+from solver.terms.registry import TERMS
+
+from .base import PositiveFloat, Spec, Vec3
 from .export import ExportSpec
-
-Vec3 = tuple[float, float, float]
-PositiveFloat = Annotated[float, Field(gt=0)]
-
-
-class Spec(BaseModel):
-    """Base of every shot section: immutable, no unknown keys, no coercion from strings."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
-
+from .render import RenderSpec
+from .shapes import BoxShape, CylinderShape, MeshShape, PlaneShape, Shape, SphereShape
 
 # ---------------------------------------------------------------- [shot]
 class ShotSection(Spec):
@@ -30,7 +24,6 @@ class ShotSection(Spec):
     fps: Annotated[float, Field(gt=0, le=1000)] = 24.0
     seed: Annotated[int, Field(ge=0)] = 0
     arch: Literal["auto", "cpu", "gpu"] = "auto"
-    substeps_log: bool = False
 
     @field_validator("frames")
     @classmethod
@@ -40,64 +33,6 @@ class ShotSection(Spec):
         if v[0] < 0:
             raise ValueError("non-negative frame numbers")
         return v
-
-
-# ---------------------------------------------------------------- shapes
-class _Shape(Spec):
-    rotate_deg: Vec3 = (0.0, 0.0, 0.0)  # XYZ Euler, about the shape's centre
-
-
-class BoxShape(_Shape):
-    type: Literal["box"]
-    min: Vec3
-    max: Vec3
-
-    @model_validator(mode="after")
-    def _ordered(self) -> "BoxShape":
-        if any(b <= a for a, b in zip(self.min, self.max)):
-            raise ValueError("box with max > min on every axis")
-        return self
-
-
-class SphereShape(_Shape):
-    type: Literal["sphere"]
-    center: Vec3
-    radius: PositiveFloat
-
-
-class CylinderShape(_Shape):
-    type: Literal["cylinder"]
-    center: Vec3  # centre of the axis segment
-    radius: PositiveFloat
-    height: PositiveFloat
-    axis: Literal["x", "y", "z"] = "y"
-
-
-class PlaneShape(_Shape):
-    """A finite plane (colliders only): a `size` rectangle through `point`, solid below `normal`."""
-
-    type: Literal["plane"]
-    point: Vec3
-    normal: Vec3 = (0.0, 1.0, 0.0)
-    size: tuple[PositiveFloat, PositiveFloat]
-
-    @field_validator("normal")
-    @classmethod
-    def _unit(cls, v: Vec3) -> Vec3:
-        n = sum(c * c for c in v) ** 0.5
-        if n < 1e-9:
-            raise ValueError("a non-zero normal")
-        return tuple(c / n for c in v)
-
-
-class MeshShape(_Shape):
-    type: Literal["mesh"]
-    path: str  # relative to the shot file; resolved and checked at load
-    scale: float | Vec3 = 1.0
-    translate: Vec3 = (0.0, 0.0, 0.0)
-
-
-Shape = Annotated[Union[BoxShape, SphereShape, CylinderShape, PlaneShape, MeshShape], Field(discriminator="type")]
 
 
 # ---------------------------------------------------------------- materials
@@ -243,117 +178,15 @@ class SolverSection(Spec):
         return self
 
 
-class GhostTerm(Spec):
-    """Ghost SPH (seed section 3.2.2, Schechter & Bridson 2012)."""
-
-    friction: Annotated[float, Field(ge=0, le=1)] = 0.5  # eq. 16 alpha, colliders may override
-    air: bool = True  # air ghosts sampled above the free surface
-    # particles whose liquid + solid density sum is below this fraction of the rest density are
-    # near the free surface and get the air-ghost test (deeper ones have no air in their support)
-    air_below: Annotated[float, Field(gt=0, le=2)] = 0.995
-
-
-class XsphTerm(Spec):
-    """XSPH velocity smoothing, seed eq. 14."""
-
-    epsilon: Annotated[float, Field(ge=0, le=1)] = 0.5
-
-
-class ViscosityTerm(Spec):
-    """Viscosity, mu from the material's table at T: explicit force (seed eq. 9 / eq. 29) or an
-    implicit solve (matrix-free preconditioned CG); `auto` solves implicitly only in substeps whose
-    dt exceeds the explicit diffusion limit."""
-
-    method: Literal["explicit", "implicit", "auto"] = "explicit"
-    # explicit: seed eq. 9 kernel Laplacian (default) or Morris et al. 1997; implicit/auto: "morris"
-    # (default) or "weiler" (Weiler et al. 2018: conserves angular momentum, but 25 % weak in shear on
-    # a lattice-seeded fluid at support 2 spacings, VALIDATION poiseuille_implicit)
-    laplacian: Literal["mcg03", "morris", "weiler"] | None = None
-    viscosity: PositiveFloat | None = None  # Pa s; overrides the material table when set
-    wall_beta_max: Annotated[float, Field(ge=1.0, le=4.0)] = 2.0  # Morris 1997 no-slip extrapolation cap
-    tolerance: Annotated[float, Field(gt=0, lt=1)] = 1.0e-4  # implicit: CG relative residual
-    max_iterations: Annotated[int, Field(ge=1, le=10000)] = 500  # implicit: CG iterations per substep
-
-    @model_validator(mode="after")
-    def _laplacian(self) -> "ViscosityTerm":
-        if self.method == "explicit" and self.laplacian == "weiler":
-            raise ValueError('laplacian "mcg03" or "morris" with method "explicit" ("weiler" is implicit only)')
-        if self.method != "explicit" and self.laplacian == "mcg03":
-            raise ValueError('laplacian "weiler" or "morris" with an implicit method')
-        return self
-
-    @property
-    def operator(self) -> str:
-        if self.laplacian is not None:
-            return self.laplacian
-        return "mcg03" if self.method == "explicit" else "morris"
-
-
-class ElasticityTerm(Spec):
-    """Corotated linear SPH elasticity of solid particles (Becker et al. 2009; Peer et al. 2018),
-    E and nu from the material, E fading to 0 over `softening_k` below the melting point."""
-
-    objects: tuple[str, ...] | None = None  # names of the objects it acts on; None: every object
-    softening_k: Annotated[float, Field(ge=0)] = 5.0  # E(T) = E0 for T <= Tm - this, linear to 0 at Tm
-    damping: Annotated[float, Field(ge=0)] = 0.0  # 1/s, mass-proportional velocity damping of the solid
-    anchor: BoxShape | None = None  # solid particles inside this box are held fixed (a clamp)
-    # fixed: anchored particles stay put; mirror: a rigid clamp at the anchor face that the solid leaves
-    # through, its particles following the odd reflection of the free ones (u(-x) = -u(x) about the face)
-    clamp: Literal["fixed", "mirror"] = "fixed"
-    youngs_modulus: Annotated[float, Field(ge=0)] | None = None  # Pa; overrides the material
-    poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] | None = None  # overrides the material
-    stabilization: Annotated[float, Field(ge=0, le=10)] = 0.1  # zero-energy mode control (Ganzenmueller 2015)
-    cfl: Annotated[float, Field(gt=0, le=1.0)] = 0.5  # dt <= cfl spacing / elastic wave speed (0.8 ran stable)
-
-
-class ConductionTerm(Spec):
-    """Heat conduction, seed eqs. 22-25 in the Cleary & Monaghan 1999 form (harmonic mean of k
-    across materials; exchange with colliders that set a conductivity)."""
-
-    eta: Annotated[float, Field(gt=0, le=0.5)] = 0.1  # r^2 + (eta h)^2 regularisation (0.01 h^2)
-
-
-class RadiationTerm(Spec):
-    """Radiation from [[heat_sources]] to the particles each source sees, seed eq. 19; visibility
-    by a cube depth map rasterised from the particles around each source."""
-
-    resolution: Annotated[int, Field(ge=16, le=2048)] = 256  # texels per cube face side
-    splat: Annotated[float, Field(gt=0, le=4.0)] = 1.5  # splat sphere radius, in particle radii
-    bias: Annotated[float, Field(ge=0, le=4.0)] = 0.5  # depth tolerance, in particle spacings
-    max_splat_texels: Annotated[int, Field(ge=1, le=256)] = 32  # splat radius cap near a source
-
-
-class EmissionTerm(Spec):
-    """Stefan-Boltzmann emission of surface particles to the ambient, seed eqs. 20-21; surface
-    particles found with the colour field [MCG03]."""
-
-    ambient_c: Annotated[float, Field(ge=-273.15)] = 20.0
-    # "particle": A_i = V_i^(2/3) (1 - c_i) / (1 - c_flat), the share of the surface a particle
-    # stands for (a flat face: V^(2/3) each); "seed": A_i = 4 pi h_i^2 (eq. 21 as written)
-    area: Literal["particle", "seed"] = "particle"
-    surface_threshold: Annotated[float, Field(gt=0, lt=1.0)] = 0.95  # colour c_i below this: surface
-
-
-class PhaseChangeTerm(Spec):
-    """Enthalpy formulation with latent heat: solid -> liquid at the melting point once L is
-    absorbed, liquid -> solid once it is released, liquid -> vapour (removed) at the flash point."""
-
-    latent_heat: bool = True  # false: the seed's model (switch phase at T_m, no latent heat)
-    evaporate: bool = True  # remove liquid particles that reach the flash point
-
-
-class TermsSection(Spec):
-    radiation: RadiationTerm | None = None
-    emission: EmissionTerm | None = None
-    conduction: ConductionTerm | None = None
-    phase_change: PhaseChangeTerm | None = None
-    ghost: GhostTerm | None = None
-    xsph: XsphTerm | None = None
-    viscosity: ViscosityTerm | None = None
-    elasticity: ElasticityTerm | None = None
-
+class _TermsBase(Spec):
     def enabled(self) -> list[str]:
         return [name for name in type(self).model_fields if getattr(self, name) is not None]
+
+
+# [terms]: one optional table per term of the registry, each term's own parameter model
+TermsSection = create_model(
+    "TermsSection", __base__=_TermsBase, __doc__="A term is on when its [terms.<id>] table is present.",
+    **{name: (entry.params | None, None) for name, entry in TERMS.items()})
 
 
 # ---------------------------------------------------------------- heat sources

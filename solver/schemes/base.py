@@ -3,7 +3,7 @@ the diagnosis of one force contribution, the position update with collider/wall 
 the per-substep statistics (max |v|, max |a|, first non-finite particle).
 
 A scheme subclasses `SchemeBase` and adds its pressure (`pressure_pair` for diagnosis, `prime`,
-`substep`, `dt_limits`). Non-pressure physics stays in the terms (SPlisHSPlasH style).
+`substep`, `dt_limits`). Non-pressure physics stays in the terms, as SPlisHSPlasH keeps it.
 """
 
 
@@ -12,43 +12,16 @@ from typing import NamedTuple
 
 import taichi as ti
 
-from ..state import BOUNDARY, LIQUID
+from ..contact import contact
+from ..parts import Part
+from ..services.object_tables import ObjectTables
+from ..state import LIQUID
 
 
 class StepStats(NamedTuple):
     max_speed: float  # m/s over dynamic particles
     max_accel: float  # m/s²
     bad_particle: int  # index of a particle with a non-finite or huge value, -1 when none
-
-
-@ti.func
-def contact(ctx: ti.template(), i: ti.i32, x: ti.math.vec3, v: ti.math.vec3, boundary_only: ti.template()):
-    """Collider and wall contact (DESIGN step 8): a particle's centre stays at least a particle radius
-    outside its nearest solid neighbour along that solid's normal, and loses its inward normal velocity
-    there. It acts only on penetration (rest distance is a full spacing). `boundary_only`: only static
-    boundary particles count as solids (for moving solid particles themselves)."""
-    s, g = ctx.state, ctx.grid
-    best, best_r = -1, 1e30
-    for p in range(g.first[i], g.end(i)):
-        j = g.neighbors[p]
-        solid = s.phase[j] != LIQUID
-        if ti.static(boundary_only):
-            solid = s.phase[j] == BOUNDARY
-        if solid:
-            r = g.offset(x, s.position[j]).norm()
-            if r < best_r:
-                best, best_r = j, r
-    if best >= 0:
-        nrm = s.normal[best]
-        if nrm.norm_sqr() > 0.25:
-            depth = g.offset(x, s.position[best]).dot(nrm)
-            gap = ti.max(s.radius[best], s.radius[i])
-            if depth < gap:
-                x += (gap - depth) * nrm
-                vn = (v - s.velocity[best]).dot(nrm)
-                if vn < 0.0:
-                    v -= vn * nrm
-    return x, v
 
 
 @ti.func
@@ -61,7 +34,7 @@ def not_finite(x: ti.f32) -> ti.i32:
 @ti.data_oriented
 class DensitySum:
     """ρ_i = m_i W(0, h_i) + Σ_j m_j W(r_ij, h_i) + the density terms (eq. 2; a solid neighbour is a
-    ghost with the liquid particle's mass, [SB12]). A visitor of the neighbour build (begin, pair,
+    ghost with the liquid particle's mass, Schechter & Bridson 2012). A visitor of the neighbour build (begin, pair,
     end), so the sum is taken while each list is found; it also keeps W_ij per list entry when the
     grid holds kernel values (XSPH reads them: the positions do not move before it)."""
 
@@ -96,21 +69,31 @@ class DensitySum:
 
 
 @ti.data_oriented
-class SchemeBase:
-    name = "scheme"
+class SchemeBase(Part):
+    """A pressure scheme: the last part of the substep, which calls the Python hooks of every
+    other part (`parts`, in hook order) and compiles their pair hooks into its own loops."""
 
-    def __init__(self, ctx, terms: list):
+    name = "scheme"
+    services = (ObjectTables,)
+
+    def __init__(self, ctx, parts: list):
         self.ctx = ctx
-        self.terms = terms
-        self.ghost = next((t for t in terms if t.name == "ghost"), None)
+        self.parts = parts
+        self.tables = ctx.require(ObjectTables)
+        self.ghost = next((t for t in parts if t.name == "ghost"), None)
         self.has_ghost = self.ghost is not None
-        self.density_terms = [t for t in terms if t.has("density_extra")]
-        self.force_terms = [t for t in terms if t.has("accel_pair")]
+        self.density_terms = [t for t in parts if t.has("density_extra")]
+        self.force_terms = [t for t in parts if t.has("accel_pair")]
         self.density_sum = DensitySum(ctx, self.density_terms)
         ctx.grid.attach(self.density_sum)
         self.gravity = ti.math.vec3(*ctx.gravity)
         self._v2, self._a2, self._bad = ti.field(ti.f32, ()), ti.field(ti.f32, ()), ti.field(ti.i32, ())
         self.last_stats = StepStats(0.0, 0.0, -1)
+
+    @classmethod
+    def sound_speed_for(cls, shot, layout) -> float:
+        """The speed of sound the scheme's equation of state uses (incompressible schemes: none)."""
+        return 0.0
 
     # ------------------------------------------------------------ density (eq. 2, solid ghosts carry m_i)
     def build_and_density(self) -> None:

@@ -25,7 +25,7 @@ kick (the wax slope at μ = 1e3 with air ghosts, whose standing surface over-den
 cannot remove, ran away in five substeps).
 Warm start: each solve starts from the previous substep's total κ (the density one in the
 `pressure` field, p = κ ρ0; the divergence one ½ of the last, scaled by the step ratio).
-Restart state (`restart_attributes`, `restart_meta`): the κ totals per particle and the last
+Restart state (`attributes`, `restart_meta`): the κ totals per particle and the last
 and own steps, so that a resumed run warm-starts as the uninterrupted one did. `pressure` is not
 among them: every density solve rewrites it (warm start or reset) before anything reads it.
 Stable step: dt ≤ cfl · spacing / max |v| and the force limit; no sound speed.
@@ -39,7 +39,7 @@ import taichi as ti
 from pipeline.cache import Attribute
 
 from ..state import LIQUID
-from ..terms.base import Term
+from ..parts import Part
 from .base import SchemeBase
 
 FactorSums = ti.types.vector(5, ti.f32)  # ρ, Σ V_j ∇W_ij (3), Σ_liquid |V_j ∇W_ij|²
@@ -53,16 +53,16 @@ class Dfsph(SchemeBase):
     fields = {"dfsph_alpha": (ti.f32, 0), "dfsph_kappa": (ti.f32, 0), "dfsph_kappa_v": (ti.f32, 0),
               "dfsph_step": (ti.f32, 0), "dfsph_dv": (ti.f32, 3)}
     # what the next substep's warm start reads: the frame carries it (bit-identical resume)
-    restart_attributes = (
+    attributes = (
         Attribute("dfsph_kappa", "float32", (), "m^2/s^2",
                   "DFSPH density-solve stiffness kappa = p/rho0 summed over the last substep (warm start)"),
         Attribute("dfsph_kappa_v", "float32", (), "m^2/s",
                   "DFSPH divergence-solve stiffness times the step, summed over the last substep (warm start)"),
     )
 
-    def __init__(self, params, ctx, terms: list, *, sound_speed: float = 0.0, cfl: float = 0.4,
+    def __init__(self, params, ctx, parts: list, *, sound_speed: float = 0.0, cfl: float = 0.4,
                  force_factor: float = 0.25):
-        super().__init__(ctx, terms)
+        super().__init__(ctx, parts)
         self.params = params
         self.cfl = float(params.cfl)
         self.force_factor = force_factor
@@ -75,8 +75,8 @@ class Dfsph(SchemeBase):
         self._last_dt = None
         self._own_dt = None  # the scheme's own stable step (its dt_limits), last asked
         # force terms that set no step limit of their own (their accelerations bound the scheme's step)
-        self.own_force_terms = [t for t in self.force_terms if type(t).dt_limit is Term.dt_limit]
-        self.limited_force_terms = [t for t in self.force_terms if type(t).dt_limit is not Term.dt_limit]
+        self.own_force_terms = [t for t in self.force_terms if type(t).dt_limit is Part.dt_limit]
+        self.limited_force_terms = [t for t in self.force_terms if type(t).dt_limit is not Part.dt_limit]
         self._own_a2 = ti.field(ti.f32, ())  # max |a|² of gravity and the own force terms
         # V_j ∇W_ij per pair slot, from the build (DensityAndFactor): every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)
@@ -99,7 +99,7 @@ class Dfsph(SchemeBase):
     # ------------------------------------------------------------ helpers
     @ti.func
     def volume(self, i: ti.i32, j: ti.i32) -> ti.f32:
-        s, t = self.ctx.state, self.ctx.tables
+        s, t = self.ctx.state, self.tables
         v = 0.0
         if s.phase[j] == LIQUID:
             v = s.mass[j] / t.rest_density[s.object[j]]
@@ -109,7 +109,7 @@ class Dfsph(SchemeBase):
 
     @ti.func
     def kappa(self, i: ti.i32) -> ti.f32:
-        s, t = self.ctx.state, self.ctx.tables
+        s, t = self.ctx.state, self.tables
         return s.pressure[i] / t.rest_density[s.object[i]]
 
     # ------------------------------------------------------------ one Jacobi solver for both constraints
@@ -117,7 +117,7 @@ class Dfsph(SchemeBase):
     def residual(self, dt: ti.f32, density: ti.template(), omega: ti.f32) -> ti.f64:
         """s_i (predicted compression, or compression rate) and this iteration's κ step; returns the
         mean s over the liquid (the density solve: dimensionless; the divergence solve: × dt)."""
-        s, g, t = self.ctx.state, self.ctx.grid, self.ctx.tables
+        s, g, t = self.ctx.state, self.ctx.grid, self.tables
         self.err[None] = 0.0
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
@@ -144,7 +144,7 @@ class Dfsph(SchemeBase):
     def correct(self, dt: ti.f32, density: ti.template(), scale: ti.f32, warm: ti.template()):
         """v_i −= Δt Σ V_j (κ_i + κ_j) ∇W_ij with κ this iteration's step, or (warm) the last substep's
         increments scaled, for particles that the last residual found compressed (step > 0)."""
-        s, g, t = self.ctx.state, self.ctx.grid, self.ctx.tables
+        s, g, t = self.ctx.state, self.ctx.grid, self.tables
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == LIQUID:
@@ -254,7 +254,7 @@ class Dfsph(SchemeBase):
     # ------------------------------------------------------------ the step
     def prime(self) -> None:
         self.build_and_density()
-        for t in self.terms:
+        for t in self.parts:
             t.after_density()
         self.forces()
         self.measure()
@@ -271,9 +271,9 @@ class Dfsph(SchemeBase):
     def substep(self, dt: float) -> None:
         p = self.params
         self.build_and_density()
-        for t in self.terms:
+        for t in self.parts:
             t.begin_substep(dt)
-        for t in self.terms:
+        for t in self.parts:
             t.after_density()
         liquid = int(self.count[None]) > 0  # nothing to solve without liquid (an elastic solid alone)
         if p.divergence_solve and liquid:
@@ -282,7 +282,7 @@ class Dfsph(SchemeBase):
             self.totals["divergence_iterations"] += it
         self.forces()
         self.integrate_velocity(dt)
-        for t in self.terms:
+        for t in self.parts:
             t.after_velocity(dt)
         if liquid:
             it, err = self.solve(dt, True)
@@ -290,7 +290,7 @@ class Dfsph(SchemeBase):
             self.totals["density_iterations"] += it
         self.totals["substeps"] += 1
         self.integrate_position(dt)
-        for t in self.terms:
+        for t in self.parts:
             t.end_substep(dt)
         self._last_dt = dt
 

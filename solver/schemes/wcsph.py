@@ -15,7 +15,10 @@ nearest liquid's (section 3.2.2).
 
 import math
 
+import numpy as np
 import taichi as ti
+
+from pipeline.shot import ShotError, ShotProblem
 
 from ..state import LIQUID
 from .base import SchemeBase
@@ -25,12 +28,32 @@ from .base import SchemeBase
 class Wcsph(SchemeBase):
     name = "wcsph"
 
-    def __init__(self, params, ctx, terms: list, *, sound_speed: float, cfl: float, force_factor: float):
-        super().__init__(ctx, terms)
+    def __init__(self, params, ctx, parts: list, *, sound_speed: float, cfl: float, force_factor: float):
+        super().__init__(ctx, parts)
         self.sound_speed = float(sound_speed)
         self.stiffness = self.sound_speed ** 2
         self.clamp_negative = bool(params.clamp_negative)
         self.cfl, self.force_factor = cfl, force_factor
+
+    @classmethod
+    def sound_speed_for(cls, shot, layout) -> float:
+        """solver.wcsph.sound_speed, else 10 × the fastest speed the shot can reach: √(2 g H) of
+        its highest liquid (any object particle when it may melt) or its fastest initial speed."""
+        spec = shot.spec
+        if spec.solver.wcsph.sound_speed is not None:
+            return spec.solver.wcsph.sound_speed
+        g = float(np.linalg.norm(spec.solver.gravity))
+        liquid = layout.arrays["phase"] == 1
+        if spec.terms.phase_change is not None:  # any object particle may melt and fall
+            liquid = layout.arrays["phase"] != 2
+        pos = layout.arrays["position"]
+        height = float(pos[liquid, 1].max() - spec.domain.min[1]) if liquid.any() else 0.0
+        speed = max(math.sqrt(2 * g * max(height, 0.0)),
+                    float(np.linalg.norm(layout.arrays["velocity"], axis=1).max(initial=0.0)))
+        if speed <= 0:
+            raise ShotError([ShotProblem(shot.path, "solver.wcsph.sound_speed",
+                                         "a sound speed in m/s (no gravity or initial speed to derive it from)")])
+        return 10.0 * speed
 
     # ------------------------------------------------------------ pressure (density: SchemeBase)
     @ti.func
@@ -42,7 +65,7 @@ class Wcsph(SchemeBase):
 
     @ti.kernel
     def pressure(self):
-        s, tables = self.ctx.state, self.ctx.tables
+        s, tables = self.ctx.state, self.tables
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
                 s.pressure[i] = self.eos(s.density[i], tables.rest_density[s.object[i]])
@@ -87,7 +110,7 @@ class Wcsph(SchemeBase):
         """Density, term state and pressure of the current positions, so that the first dt knows
         every limit (the viscous one needs μ and ρ)."""
         self.build_and_density()
-        for t in self.terms:
+        for t in self.parts:
             t.after_density()
         self.pressure()
         self.accelerations()
@@ -95,17 +118,17 @@ class Wcsph(SchemeBase):
 
     def substep(self, dt: float) -> None:
         self.build_and_density()
-        for t in self.terms:
+        for t in self.parts:
             t.begin_substep(dt)
-        for t in self.terms:
+        for t in self.parts:
             t.after_density()
         self.pressure()
         self.accelerations()
         self.integrate_velocity(dt)
-        for t in self.terms:
+        for t in self.parts:
             t.after_velocity(dt)
         self.integrate_position(dt)
-        for t in self.terms:
+        for t in self.parts:
             t.end_substep(dt)
 
     def dt_limits(self) -> list[tuple[float, str]]:

@@ -43,15 +43,16 @@ def test_radiation_needs_a_source(tmp_path):
 
 def test_uniform_temperature_stays_uniform(tmp_path):
     from solver import runtime
+    from solver.services.heat_budget import HeatBudget
     from solver.simulate import Simulation
 
     runtime.init("cpu")
     sim = Simulation(_shot(tmp_path, "[terms.conduction]\n"), "cpu")
-    e0 = sim.ctx.thermal.energy()
+    e0 = sim.service(HeatBudget).energy()
     sim.advance_to(1.0, 1)
     t = sim.state.temperature.to_numpy()[: sim.state.n]
     assert np.ptp(t) < 1e-4 and t[0] == pytest.approx(313.15, abs=1e-4)
-    assert sim.ctx.thermal.energy() == pytest.approx(e0, rel=1e-12)
+    assert sim.service(HeatBudget).energy() == pytest.approx(e0, rel=1e-12)
 
 
 def test_compaction_keeps_order_and_ids(tmp_path):
@@ -87,7 +88,7 @@ def test_evaporation_removes_and_accounts_mass(tmp_path):
     sim = Simulation(load_shot(p), "cpu")
     mass = float(sim.state.mass.to_numpy()[: sim.state.n].sum())
     sim.advance_to(0.01, 1)
-    st = sim.heat_stats()["phase_change"]
+    st = sim.stats()["phase_change"]
     assert sim.state.n_dynamic == 0 and st["evaporated"] == 216
     assert st["removed_mass_kg"] == pytest.approx(mass, rel=1e-6)
 

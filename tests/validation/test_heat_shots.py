@@ -27,4 +27,4 @@ def test_wax_block_melts_from_the_lit_side_and_runs_down():
     start = np.array([x0[i] for i in ids[liquid]])
     assert (start[:, 0] > 0.0).all()  # every molten particle started on the lamp's (+x) half
     assert pos[liquid, 1].min() < start[:, 1].min() - 0.005  # the melt has run down
-    assert sim.heat_stats()["phase_change"]["melted"] == liquid.sum() + sim.heat_stats()["phase_change"]["evaporated"] - sim.heat_stats()["phase_change"]["solidified"]
+    assert sim.stats()["phase_change"]["melted"] == liquid.sum() + sim.stats()["phase_change"]["evaporated"] - sim.stats()["phase_change"]["solidified"]

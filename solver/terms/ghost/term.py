@@ -1,4 +1,4 @@
-"""Ghost SPH, seed section 3.2.2 (Schechter & Bridson 2012, [SB12]).
+"""Ghost SPH, seed section 3.2.2 (Schechter & Bridson 2012).
 
 1. Solid ghosts: solid particles (colliders, walls, unmelted solid) enter a liquid particle's
    density sum with the liquid particle's mass (done by the scheme for every shot).
@@ -7,7 +7,7 @@
    half a spacing of it (seed fig. 8); it adds m_i W(|x_i − x_g|, h_i) to ρ_i, so free-surface
    particles are not under-dense and do not cluster into a shell (seed fig. 7). Only particles
    whose liquid + solid sum is below `air_below` ρ0 are near enough the surface to have air in
-   their support ([SB12] samples air ghosts outside the liquid only); interior particles, whose
+   their support (Schechter & Bridson samples air ghosts outside the liquid only); interior particles, whose
    reflections all land in the liquid, skip the test.
 3. Each solid particle takes the density (hence pressure) of its nearest liquid particle, making
    the pressure continuous across the boundary (no penetration, no separation).
@@ -19,10 +19,14 @@ pressure of solid particles, ghost_velocity, nearest_liquid.
 """
 
 
+import numpy as np
 import taichi as ti
 
-from ..state import LIQUID
-from .base import Term
+from ...parts import Phase
+from ...services.object_tables import ObjectTables
+from ...state import LIQUID
+from ..base import Term
+from .params import GhostParams
 
 NO_LIQUID = (1 << 62)
 KEY_BITS = 32
@@ -31,10 +35,16 @@ KEY_BITS = 32
 @ti.data_oriented
 class GhostSph(Term):
     name = "ghost"
+    Params = GhostParams
+    phase = Phase.BOUNDARY
     fields = {"nearest_key": (ti.i64, 0), "ghost_velocity": (ti.f32, 3)}
+    services = (ObjectTables,)
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
+        self.tables = ctx.require(ObjectTables)
+        self.friction = ti.field(ti.f32, len(ctx.objects))  # eq. 16 α per object index
+        self.friction.from_numpy(np.asarray(friction_by_object(ctx, params.friction), np.float32))
         self.air = bool(params.air)
         self.air_below = float(params.air_below)
 
@@ -47,7 +57,7 @@ class GhostSph(Term):
         extra = 0.0
         if ti.static(self.air):
             s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
-            rho0 = self.ctx.tables.rest_density[s.object[i]]
+            rho0 = self.tables.rest_density[s.object[i]]
             if rho < self.air_below * rho0:
                 xi, hi = s.position[i], s.h[i]
                 half = s.radius[i]  # half a spacing (radius = spacing / 2)
@@ -97,7 +107,7 @@ class GhostSph(Term):
     # ------------------------------------------------------------ ghost velocity (eq. 16)
     @ti.kernel
     def _ghost_velocity(self):
-        s, t = self.ctx.state, self.ctx.tables
+        s = self.ctx.state
         for j in range(s.n):
             if s.phase[j] != LIQUID:
                 l = self.nearest_liquid(j)
@@ -108,8 +118,18 @@ class GhostSph(Term):
                     vl = s.velocity[l]
                     v_normal = vs.dot(n) * n
                     v_tangent = vl - vl.dot(n) * n
-                    vg = v_normal + t.friction[s.object[j]] * v_tangent
+                    vg = v_normal + self.friction[s.object[j]] * v_tangent
                 s.ghost_velocity[j] = vg
 
     def after_velocity(self, dt: float):
         self._ghost_velocity()
+
+
+def friction_by_object(ctx, default: float) -> list[float]:
+    """Eq. 16's α per object index: a collider's own `friction`, else the term's default."""
+    colliders = {c.name: c for c in ctx.shot.spec.colliders}
+    out = []
+    for o in ctx.objects:
+        col = colliders.get(o["name"]) if o["kind"] == "collider" else None
+        out.append(col.friction if col is not None and col.friction is not None else default)
+    return out

@@ -5,7 +5,7 @@ Visibility: a cube depth map around each source rasterised from the particles ev
 collider, receives nothing. Absorbed power of a visible particle i from source s:
 
     falloff "inverse_square":  Q_i = a_i P_s max(cos θ, 0) A_i / (4π max(d, r_s)²)
-        (irradiance E = P cos θ / (4π d²) of VALIDATION.md on the surface share A_i of the
+        (irradiance E = P cos θ / (4π d²) on the surface share A_i of the
         particle, cos θ between its colour-field normal and the direction to the source)
     falloff "kernel":          Q_i = a_i P_s W_spiky(d, r_s) V_i     (eq. 19 as the seed writes
         it, Q_s Δt W per step, made a power density over the particle's volume)
@@ -20,9 +20,12 @@ import math
 import numpy as np
 import taichi as ti
 
-from ..thermal import SURFACE_FIELDS
-from ..visibility import CubeDepthMap
-from .heat import HeatTerm
+from ...parts import Phase, Role
+from ...services.heat_budget import HeatBudget
+from ...services.surface import SurfaceField
+from ...visibility import CubeDepthMap
+from ..base import Term
+from .params import RadiationParams
 
 
 @ti.func
@@ -35,13 +38,18 @@ def spiky(r: ti.f32, h: ti.f32) -> ti.f32:
 
 
 @ti.data_oriented
-class Radiation(HeatTerm):
+class Radiation(Term):
     name = "radiation"
-    fields = {**HeatTerm.fields, **SURFACE_FIELDS}
+    Params = RadiationParams
+    phase = Phase.HEAT
+    roles = frozenset({Role.HEAT_SOURCE, Role.SURFACE})
+    services = (HeatBudget, SurfaceField)
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
-        src = self.budget.sources
+        self.budget = ctx.require(HeatBudget)
+        self.surface = ctx.require(SurfaceField)
+        src = ctx.shot.spec.heat_sources
         self.count = len(src)
         self.map = CubeDepthMap(ctx.state, [h.position for h in src], params.resolution, params.splat,
                                 params.bias, params.max_splat_texels)
@@ -75,7 +83,7 @@ class Radiation(HeatTerm):
                             q += absorb * self.power[k] * cos * a / (4.0 * math.pi * dd * dd)
             s.heat_rate[i] += q
 
-    def add_heat(self):
-        self.budget.ensure_surface()
+    def begin_substep(self, dt: float):
+        self.surface.ensure()
         self.map.update()
         self.irradiate()

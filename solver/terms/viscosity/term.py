@@ -20,17 +20,24 @@ Stable step: dt ≤ f ρ h² / μ (explicit diffusion limit).
 import numpy as np
 import taichi as ti
 
-from ..state import LIQUID
-from .base import Term
+from ...parts import Phase
+from ...services.object_tables import ObjectTables
+from ...state import LIQUID
+from ..base import Term
+from .params import ViscosityParams
 
 
 @ti.data_oriented
 class ExplicitViscosity(Term):
     name = "viscosity"
+    Params = ViscosityParams
+    phase = Phase.VISCOSITY
     fields = {"mu": (ti.f32, 0)}
+    services = (ObjectTables,)
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
+        self.tables = ctx.require(ObjectTables)
         ghost_velocity = ctx.ghost_velocity
         self.has_override = params.viscosity is not None
         self.override = float(params.viscosity) if self.has_override else 0.0
@@ -50,7 +57,7 @@ class ExplicitViscosity(Term):
             if ti.static(self.has_override):
                 mu = self.override
             else:
-                mu = self.ctx.tables.viscosity(s.object[i], s.temperature[i])
+                mu = self.tables.viscosity(s.object[i], s.temperature[i])
             s.mu[i] = mu
             if s.phase[i] == LIQUID:
                 ti.atomic_max(self.mu_max[None], mu / s.density[i])
@@ -102,3 +109,15 @@ class ExplicitViscosity(Term):
         if nu <= 0:
             return float("inf"), self.name
         return self.viscous_factor * self.ctx.min_spacing ** 2 / nu, self.name
+
+
+class Viscosity(ExplicitViscosity):
+    """The shot's viscosity term: explicit (a force in the scheme's force pass) or implicit/auto
+    (a CG solve after the velocity update, viscosity/implicit.py)."""
+
+    def __new__(cls, params, ctx):
+        if params.method == "explicit":
+            return ExplicitViscosity(params, ctx)
+        from .implicit import ImplicitViscosity
+
+        return ImplicitViscosity(params, ctx)

@@ -1,5 +1,5 @@
 """Phase state from the enthalpy (seed section 3.3 and fig. 10, with latent heat; see
-solver/thermal.py for h(T)):
+solver/services/heat_budget.py for h(T)):
 
     solid  → liquid   when h ≥ L      (the particle has absorbed its latent heat L·m at T_m)
     liquid → solid    when h < 0      (it has released it: the seed's dissipation sets flows)
@@ -9,7 +9,7 @@ solver/thermal.py for h(T)):
 A particle that melts starts to move (the schemes move liquid particles only); one that sets
 stops (velocity 0) and takes the colour-field normal of the solid around it, as the
 layout's solids have, so that contact and ghost velocities see it as a wall. μ(T) of the
-liquid comes from the material table (context.ObjectTables.viscosity, seed fig. 11).
+liquid comes from the material table (services/object_tables.py, seed fig. 11).
 With `latent_heat = false` L is 0: the seed's model, phase switched at T_m.
 
 Reads: enthalpy, temperature, phase, object, mass. Writes: phase, velocity, normal (set
@@ -19,17 +19,26 @@ particles), and removes evaporated particles.
 
 import taichi as ti
 
-from ..state import LIQUID, SOLID
-from .heat import HeatTerm
+from ...parts import Phase, Role
+from ...services.heat_budget import HeatBudget
+from ...state import LIQUID, SOLID
+from ..base import Term
+from .params import PhaseChangeParams
 
 
 @ti.data_oriented
-class PhaseChange(HeatTerm):
+class PhaseChange(Term):
     name = "phase_change"
-    fields = {**HeatTerm.fields, "keep": (ti.i32, 0)}
+    Params = PhaseChangeParams
+    phase = Phase.HEAT
+    roles = frozenset({Role.CHANGES_COUNT, Role.RESTART_STATE})
+    fields = {"keep": (ti.i32, 0)}
+    services = (HeatBudget,)
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
+        self.budget = ctx.require(HeatBudget)
+        self.budget.count_latent_heat(params.latent_heat)
         self.evaporate = bool(params.evaporate)
         self.changed = ti.field(ti.i32, ())
         self.vapour = ti.field(ti.i32, ())
@@ -74,7 +83,7 @@ class PhaseChange(HeatTerm):
     @ti.kernel
     def solid_normals(self):
         """Outward colour-field normal of each solid particle from its own object's solids
-        (the device twin of simulate.solid_normals, for particles that have just set)."""
+        (the device twin of layout.solid_normals, for particles that have just set)."""
         s, g = self.ctx.state, self.ctx.grid
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
@@ -103,10 +112,17 @@ class PhaseChange(HeatTerm):
             self.removed_energy += float(self.vapour_energy[None])
             self.counts["evaporated"] += self.ctx.state.compact(self.ctx.state.keep)
 
-    def stats(self) -> dict:
+    def summary(self) -> dict:
+        """Counts since the start of the run, and what the vapour took away."""
         return {"melted": int(self.melted[None]), "solidified": int(self.solidified[None]),
                 "evaporated": self.counts["evaporated"], "removed_mass_kg": self.removed_mass,
                 "removed_enthalpy_j": self.removed_energy}
+
+    def stats(self) -> dict:
+        return {"phase_change": self.summary()}
+
+    def restart_meta(self) -> dict:
+        return self.stats()
 
     def restore(self, meta: dict) -> None:
         st = meta.get("phase_change", {})

@@ -1,4 +1,4 @@
-"""Heat conduction, seed eqs. 22-25, in the form of Cleary & Monaghan 1999 (VALIDATION.md):
+"""Heat conduction, seed eqs. 22-25, in the form of Cleary & Monaghan 1999:
 
     dT_i/dt = 1/(ρ_i c_i) Σ_j (m_j/ρ_j) · 4 k_i k_j/(k_i + k_j) · (T_i − T_j) · (r_ij·∇_i W_ij) / (|r_ij|² + η² h²)
 
@@ -24,7 +24,10 @@ import math
 import numpy as np
 import taichi as ti
 
-from .heat import HeatTerm
+from ...parts import Phase, Role
+from ...services.heat_budget import HeatBudget
+from ..base import Term
+from .params import ConductionParams
 
 
 def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
@@ -38,7 +41,7 @@ def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
 
 def lattice_laplacian_factor(kernel: str, support_factor: float, eta: float) -> float:
     """(1/2) Σ_j V_j 2 (0 − x_j²) (r_j·∇W)/(r_j² + η² h²) on a unit cubic lattice: 1 if exact."""
-    from ..seeding import kernel_w
+    from ...seeding import kernel_w
 
     h = support_factor
     n = math.ceil(h) + 1
@@ -52,11 +55,16 @@ def lattice_laplacian_factor(kernel: str, support_factor: float, eta: float) -> 
 
 
 @ti.data_oriented
-class Conduction(HeatTerm):
+class Conduction(Term):
     name = "conduction"
+    Params = ConductionParams
+    phase = Phase.HEAT
+    roles = frozenset({Role.HEAT_SOURCE})
+    services = (HeatBudget,)
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
+        self.budget = ctx.require(HeatBudget)
         self.eta2 = float(params.eta) ** 2
         self.calibration = 1.0 / lattice_laplacian_factor(ctx.kernels.family, ctx.solver.support_factor, params.eta)
         rows = self.budget.tables.rows
@@ -88,9 +96,9 @@ class Conduction(HeatTerm):
                     q += (vi * vj) * kij * (ti_ - s.temperature[j]) * f
             s.heat_rate[i] += q
 
-    def add_heat(self):
+    def begin_substep(self, dt: float):
         self.conduct()
 
-    def own_dt_limit(self) -> tuple[float, str]:
+    def dt_limit(self) -> tuple[float, str]:
         return self.limit, self.name
 

@@ -10,15 +10,19 @@ liquid neighbours only (a static wall's zero velocity would act as a no-slip dra
 
 import taichi as ti
 
-from ..state import LIQUID
-from .base import Term
+from ...parts import Phase, Role
+from ...state import LIQUID
+from ..base import Term
+from .params import XsphParams
 
 
 @ti.data_oriented
 class Xsph(Term):
     name = "xsph"
+    Params = XsphParams
+    phase = Phase.SMOOTHING
+    roles = frozenset({Role.READS_KERNEL_VALUES})
     fields = {"xsph_velocity": (ti.f32, 3)}
-    reads_kernel_values = True
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)

@@ -34,9 +34,9 @@ import math
 import numpy as np
 import taichi as ti
 
-from ..state import LIQUID
-from .base import Term
-from .viscosity import ExplicitViscosity
+from ...state import LIQUID
+from ..base import Term
+from .term import ExplicitViscosity
 
 
 @ti.data_oriented
@@ -229,15 +229,3 @@ class ImplicitViscosity(ExplicitViscosity):
 
     def dt_limit(self) -> tuple[float, str]:
         return float("inf"), self.name
-
-
-class Viscosity:
-    """The shot's viscosity term: explicit (a force in the scheme's force pass) or implicit/auto
-    (a CG solve after the velocity update)."""
-
-    fields = {"mu": (ti.f32, 0)}
-
-    def __new__(cls, params, ctx):
-        if params.method == "explicit":
-            return ExplicitViscosity(params, ctx)
-        return ImplicitViscosity(params, ctx)

@@ -33,9 +33,13 @@ import math
 import numpy as np
 import taichi as ti
 
-from ..state import BOUNDARY, LIQUID, SOLID
-from ..schemes.base import contact
-from .base import Term
+from pipeline.constants import ZERO_CELSIUS
+
+from ...contact import contact
+from ...parts import Phase
+from ...state import BOUNDARY, LIQUID, SOLID
+from ..base import Term
+from .params import ElasticityParams
 
 MAX_REST_NEIGHBOURS = 64
 
@@ -43,7 +47,8 @@ MAX_REST_NEIGHBOURS = 64
 @ti.data_oriented
 class Elasticity(Term):
     name = "elasticity"
-    fields = {}
+    Params = ElasticityParams
+    phase = Phase.SOLID
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
@@ -70,7 +75,7 @@ class Elasticity(Term):
             mat = ctx.materials[k]
             e0[k] = params.youngs_modulus if params.youngs_modulus is not None else mat.youngs_modulus
             nu[k] = params.poisson_ratio if params.poisson_ratio is not None else mat.poisson_ratio
-            tm[k] = mat.melting_point_c + 273.15
+            tm[k] = mat.melting_point_c + ZERO_CELSIUS
             rho0[k] = mat.density
         self.e0_max = float(max((e0[k] for k in chosen), default=0.0))
         self.wave = 0.0
@@ -274,7 +279,7 @@ def quadratic_gradient_weights(x, nbr, cnt, h, kernel: str, ridge: float = 1e-4)
     least squares over the rest neighbours, weights W(|X_ij|, h); a small ridge on the curvature
     terms keeps corners, with fewer than nine neighbours, well posed). Returns (g, g_rev) with
     g_rev[i, n] = g_ji for j = nbr[i, n]."""
-    from ..seeding import kernel_w
+    from ...seeding import kernel_w
 
     n, K = nbr.shape
     valid = np.arange(K)[None, :] < cnt[:, None]

@@ -1,0 +1,104 @@
+"""A simulation's parts put together from the shot: the seeded layout, the particle state with
+the fields every selected part declares, the neighbour grid, the context, the services the parts
+request, the terms in hook order and the pressure scheme. Nothing here knows a term by name:
+what the grid and the state must provide comes from the parts' declarations (solver/parts.py)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.shot import LoadedShot, ShotError, ShotProblem
+
+from . import runtime
+from .layout import Layout, build_layout, solid_normals
+from .parts import Role, hook_order
+
+
+@dataclass
+class Assembly:
+    arch: str
+    layout: Layout
+    state: object
+    grid: object
+    ctx: object
+    terms: list  # in hook order
+    parts: list  # terms and services in hook order (what the scheme calls)
+    scheme: object
+    sound_speed: float
+
+
+def declared_services(classes) -> list:
+    """Every service class the parts list, with the services those list in turn, first come first."""
+    out: list = []
+    todo = [svc for cls in classes for svc in cls.services]
+    while todo:
+        svc = todo.pop(0)
+        if svc not in out:
+            out.append(svc)
+            todo.extend(svc.services)
+    return out
+
+
+def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | None = None) -> Assembly:
+    """Build every part of the shot's simulation; `restart` = (arrays, meta) of a cache frame."""
+    from .context import Context
+    from .kernels import KernelSet
+    from .neighbors import NeighborGrid
+    from .schemes.registry import SCHEMES
+    from .state import ParticleState
+    from .terms.registry import selected_classes
+
+    arch = runtime.init(arch)
+    spec = shot.spec
+    sol = spec.solver
+    layout = build_layout(shot)
+    arrays, meta = (layout.arrays, {}) if restart is None else restart
+    n_boundary = int(np.count_nonzero(arrays["phase"] == 2))
+
+    selected = selected_classes(spec.terms.enabled())
+    term_classes = [cls for _, cls in selected]
+    scheme_cls = SCHEMES[sol.scheme]
+    services = declared_services([*term_classes, scheme_cls])
+    declaring = [*services, *term_classes, scheme_cls]
+    fields: dict = {}
+    for cls in [*term_classes, *services, scheme_cls]:
+        fields.update(cls.fields)
+    cached = {a.name: a.dtype for cls in declaring for a in cls.attributes}
+    state = ParticleState(len(arrays["id"]), fields, cached)
+    if not arrays["normal"].any():
+        period = [float(b - a) if p else 0.0 for a, b, p in zip(spec.domain.min, spec.domain.max, spec.domain.periodic)]
+        arrays = dict(arrays, normal=solid_normals(arrays, layout.max_h, period))
+    state.load(arrays, n_boundary)
+
+    dmin, dmax = np.asarray(spec.domain.min), np.asarray(spec.domain.max)
+    periodic = np.asarray(spec.domain.periodic)
+    short = [a for a in range(3) if periodic[a] and dmax[a] - dmin[a] < 2.5 * layout.max_h]
+    if short:  # the cell stencil would visit one cell twice
+        raise ShotError([ShotProblem(shot.path, "domain.periodic",
+                                     f"periodic axes at least 2.5 kernel supports long ({2.5 * layout.max_h:g} m)",
+                                     f"axis {'xyz'[short[0]]} is {dmax[short[0]] - dmin[short[0]]:g} m")])
+    pad = np.where(periodic, 0.0, 2 * layout.max_h + layout.min_spacing)
+    roles = set().union(*(cls.roles for cls in term_classes))
+    h = arrays["h"]
+    grid = NeighborGrid(state, dmin - pad, (dmax - dmin) + 2 * pad, layout.max_h,
+                        periodic=tuple(periodic), max_neighbors=sol.max_neighbors,
+                        uniform_h=bool(np.all(h == np.float32(layout.max_h))) and Role.CHANGES_H not in roles,
+                        kernel_values=Role.READS_KERNEL_VALUES in roles)
+    ctx = Context(state=state, grid=grid, kernels=KernelSet(sol.kernel), shot=shot, layout=layout,
+                  selected=tuple(name for name, _ in selected), services_allowed=tuple(services))
+    terms = [cls(getattr(spec.terms, name), ctx) for name, cls in selected]
+    for svc in services:  # a service no term touched yet (the scheme's) is built now, in declared order
+        ctx.require(svc)
+    parts = hook_order([*terms, *(ctx.services[svc] for svc in services)])
+    sound_speed = scheme_cls.sound_speed_for(shot, layout)
+    scheme = scheme_cls(getattr(sol, sol.scheme), ctx, parts, sound_speed=sound_speed, cfl=sol.cfl,
+                        force_factor=sol.force_factor)
+    for part in [*(ctx.services[svc] for svc in services), *terms, scheme]:
+        if restart is None:
+            part.start()
+        else:
+            part.restore(meta)
+    return Assembly(arch=arch, layout=layout, state=state, grid=grid, ctx=ctx, terms=terms, parts=parts,
+                    scheme=scheme, sound_speed=sound_speed)

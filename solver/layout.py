@@ -1,0 +1,134 @@
+"""Particles from the shot: every object sampled on its lattice, collider shells and domain walls
+as boundary particles (first, in cell order), masses calibrated so that the lattice's density
+is the material's rest density."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.cache import CORE_ATTRIBUTES
+from pipeline.constants import ZERO_CELSIUS
+from pipeline.shot import LoadedShot, ShotError, ShotProblem
+
+from .contract import SOLVER_ATTRIBUTES
+
+WALL_TEMPERATURE_K = 293.15  # domain walls sit at 20 °C (insulated: they exchange no heat)
+
+
+@dataclass
+class Layout:
+    arrays: dict  # cache attribute -> numpy array, boundary particles first
+    n_boundary: int
+    objects: list  # manifest objects: [{"name", "kind", "material"}]
+    rest_density: list  # per object index
+    min_spacing: float
+    max_h: float
+
+
+def build_layout(shot: LoadedShot) -> Layout:
+    from . import seeding
+
+    spec = shot.spec
+    sol = spec.solver
+    objects, rest = [], []
+    dyn: list[dict] = []
+    min_spacing = min(o.spacing for o in spec.objects)
+    max_h = sol.support_factor * max(o.spacing for o in spec.objects)
+    meshes = {}
+    for section, items in (("objects", spec.objects), ("colliders", spec.colliders)):
+        for i, item in enumerate(items):
+            if item.shape.type == "mesh":
+                meshes[(section, i)] = seeding.load_mesh(item.shape, shot.asset(f"{section}[{i}].shape.path"))
+
+    for i, obj in enumerate(spec.objects):
+        mat = shot.materials[obj.name]
+        s = obj.spacing
+        pts = seeding.sample_solid(obj.shape, s, meshes.get(("objects", i)), anchor=spec.domain.min)
+        for c, col in enumerate(spec.colliders):  # no object particle inside a collider
+            if len(pts):
+                pts = pts[seeding.signed_distance(col.shape, pts, meshes.get(("colliders", c))) > s / 2]
+        if len(pts) == 0:
+            raise ShotError([ShotProblem(shot.path, f"objects[{i}].shape",
+                                         f"a shape that holds at least one particle at spacing {s}")])
+        h = sol.support_factor * s
+        mass = mat.density / seeding.lattice_density_sum(sol.kernel, s, h)
+        liquid = obj.phase == "liquid" or (obj.phase == "auto" and obj.temperature_c >= mat.melting_point_c)
+        depth = np.maximum(-seeding.signed_distance(obj.shape, pts, meshes.get(("objects", i))), 0.0)
+        dyn.append(dict(position=pts, velocity=np.broadcast_to(obj.velocity, pts.shape), mass=mass, h=h,
+                        radius=s / 2, temperature=obj.temperature_c + ZERO_CELSIUS, phase=1 if liquid else 0,
+                        object=len(objects), depth=0.0 if liquid else depth))
+        objects.append({"name": obj.name, "kind": "object", "material": mat.name})
+        rest.append(mat.density)
+
+    ref = spec.objects[0]
+    ref_density = shot.materials[ref.name].density
+    bnd: list[dict] = []
+    for c, col in enumerate(spec.colliders):
+        s = col.spacing or min_spacing
+        thickness = (col.layers * s) if col.layers else max_h
+        pts = seeding.sample_shell(col.shape, s, thickness, meshes.get(("colliders", c)))
+        depth = np.maximum(-seeding.signed_distance(col.shape, pts, meshes.get(("colliders", c))), 0.0)
+        bnd.append(dict(position=pts, depth=depth, h=sol.support_factor * s, radius=s / 2,
+                        temperature=col.temperature_c + ZERO_CELSIUS, object=len(objects), spacing=s))
+        objects.append({"name": col.name, "kind": "collider", "material": ""})
+        rest.append(ref_density)
+    if spec.domain.walls == "particles":
+        pts = seeding.sample_walls(spec.domain.min, spec.domain.max, min_spacing, max_h,
+                                   spec.domain.open_top, spec.domain.periodic)
+        bnd.append(dict(position=pts, depth=seeding.outside_distance(spec.domain.min, spec.domain.max, pts,
+                                                                      spec.domain.periodic),
+                        h=sol.support_factor * min_spacing, radius=min_spacing / 2,
+                        temperature=WALL_TEMPERATURE_K, object=len(objects), spacing=min_spacing))
+        objects.append({"name": "domain_walls", "kind": "collider", "material": ""})
+        rest.append(ref_density)
+
+    def stack(groups, phase_of, mass_of):
+        n = sum(len(g["position"]) for g in groups)
+        out = {a.name: np.zeros((n, *a.shape), a.dtype) for a in CORE_ATTRIBUTES + SOLVER_ATTRIBUTES}
+        k = 0
+        for g in groups:
+            m = len(g["position"])
+            sl = slice(k, k + m)
+            out["position"][sl] = g["position"]
+            out["velocity"][sl] = g.get("velocity", 0.0)
+            out["mass"][sl] = mass_of(g)
+            out["h"][sl] = g["h"]
+            out["radius"][sl] = g["radius"]
+            out["density"][sl] = rest[g["object"]]
+            out["temperature"][sl] = g["temperature"]
+            out["phase"][sl] = phase_of(g)
+            out["object"][sl] = g["object"]
+            out["depth"][sl] = g.get("depth", 0.0)
+            k += m
+        return out
+
+    d = stack(dyn, lambda g: g["phase"], lambda g: g["mass"])
+    b = stack(bnd, lambda g: 2, lambda g: ref_density * g["spacing"] ** 3)
+    b = _sort_by_cell(b, max_h)
+    arrays = {k: np.concatenate([b[k], d[k]]) for k in d}
+    nb = len(b["id"])
+    arrays["id"] = np.concatenate([np.arange(len(d["id"]), len(d["id"]) + nb), np.arange(len(d["id"]))]).astype(np.int64)
+    return Layout(arrays=arrays, n_boundary=nb, objects=objects, rest_density=rest, min_spacing=min_spacing,
+                  max_h=max_h)
+
+
+def _sort_by_cell(arrays: dict, cell: float) -> dict:
+    if len(arrays["id"]) == 0:
+        return arrays
+    c = np.floor((arrays["position"] - arrays["position"].min(0)) / cell).astype(np.int64)
+    order = np.lexsort((c[:, 2], c[:, 1], c[:, 0]))
+    return {k: v[order] for k, v in arrays.items()}
+
+
+def solid_normals(arrays: dict, support: float, period=None) -> np.ndarray:
+    """Colour-field normals of every non-liquid particle, per object (each solid on its own)."""
+    from .seeding import colour_field_normals
+
+    normals = np.zeros_like(arrays["position"])
+    solid = arrays["phase"] != 1
+    for obj in np.unique(arrays["object"][solid]):
+        idx = np.nonzero(solid & (arrays["object"] == obj))[0]
+        normals[idx] = colour_field_normals(arrays["position"][idx].astype(np.float64), support, period)
+    return normals.astype(np.float32)

@@ -1,0 +1,1 @@
+"""Services: state that several parts share, requested with `ctx.require(ServiceClass)`."""

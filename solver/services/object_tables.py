@@ -1,0 +1,59 @@
+"""Per-object material constants on the device, looked up by a particle's `object` index: rest
+density (every scheme) and the viscosity table μ(T) (the viscosity term, seed fig. 11)."""
+
+import numpy as np
+import taichi as ti
+
+from pipeline.constants import ZERO_CELSIUS
+
+from ..parts import Service
+
+MAX_TABLE_ROWS = 16
+NO_VISCOSITY = ((293.15, 1.0),)  # colliders and walls (20 °C, 1 Pa s): never read, no liquid there
+
+
+@ti.data_oriented
+class ObjectTables(Service):
+    name = "object_tables"
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        rest_density = ctx.layout.rest_density
+        viscosity_tables = [
+            [(t + ZERO_CELSIUS, mu) for t, mu in m.viscosity_table] if m is not None else NO_VISCOSITY
+            for m in ctx.materials]
+        k = len(rest_density)
+        self.count = k
+        self.rest_density = ti.field(ti.f32, k)
+        self.visc_rows = ti.field(ti.i32, k)
+        self.visc_t = ti.field(ti.f32, (k, MAX_TABLE_ROWS))
+        self.visc_log_mu = ti.field(ti.f32, (k, MAX_TABLE_ROWS))
+        self.rest_density.from_numpy(np.asarray(rest_density, np.float32))
+        rows = np.zeros(k, np.int32)
+        t = np.zeros((k, MAX_TABLE_ROWS), np.float32)
+        lm = np.zeros((k, MAX_TABLE_ROWS), np.float32)
+        for o, table in enumerate(viscosity_tables):
+            if len(table) > MAX_TABLE_ROWS:
+                raise ValueError(f"viscosity tables have at most {MAX_TABLE_ROWS} rows")
+            rows[o] = len(table)
+            for r, (temp_k, mu) in enumerate(table):
+                t[o, r], lm[o, r] = temp_k, np.log(mu)
+        self.visc_rows.from_numpy(rows)
+        self.visc_t.from_numpy(t)
+        self.visc_log_mu.from_numpy(lm)
+
+    @ti.func
+    def viscosity(self, obj: ti.i32, temperature: ti.f32) -> ti.f32:
+        """μ(T): log-linear interpolation of the object's table, clamped at its ends (seed fig. 11)."""
+        rows = self.visc_rows[obj]
+        out = self.visc_log_mu[obj, 0]
+        if rows > 1:
+            if temperature >= self.visc_t[obj, rows - 1]:
+                out = self.visc_log_mu[obj, rows - 1]
+            elif temperature > self.visc_t[obj, 0]:
+                for r in range(rows - 1):
+                    t0, t1 = self.visc_t[obj, r], self.visc_t[obj, r + 1]
+                    if t0 <= temperature < t1:
+                        s = (temperature - t0) / (t1 - t0)
+                        out = (1.0 - s) * self.visc_log_mu[obj, r] + s * self.visc_log_mu[obj, r + 1]
+        return ti.exp(out)

@@ -1,0 +1,3 @@
+"""Explicit or implicit viscosity with μ(T) from the material table.
+
+`params.py` is what the shot sees (taichi-free); `term.py` is the Taichi implementation."""

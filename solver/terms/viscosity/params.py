@@ -1,0 +1,39 @@
+"""[terms.viscosity]: explicit or implicit viscosity with μ(T) from the material table."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from pipeline.shot.base import PositiveFloat, Spec
+
+
+class ViscosityParams(Spec):
+    """Viscosity, mu from the material's table at T: explicit force (seed eq. 9 / eq. 29) or an
+    implicit solve (matrix-free preconditioned CG); `auto` solves implicitly only in substeps whose
+    dt exceeds the explicit diffusion limit."""
+
+    method: Literal["explicit", "implicit", "auto"] = "explicit"
+    # explicit: seed eq. 9 kernel Laplacian (default) or Morris et al. 1997; implicit/auto: "morris"
+    # (default) or "weiler" (Weiler et al. 2018: conserves angular momentum, but 25 % weak in shear on
+    # a lattice-seeded fluid at support 2 spacings, see docs/validation.md, poiseuille_implicit)
+    laplacian: Literal["mcg03", "morris", "weiler"] | None = None
+    viscosity: PositiveFloat | None = None  # Pa s; overrides the material table when set
+    wall_beta_max: Annotated[float, Field(ge=1.0, le=4.0)] = 2.0  # Morris 1997 no-slip extrapolation cap
+    tolerance: Annotated[float, Field(gt=0, lt=1)] = 1.0e-4  # implicit: CG relative residual
+    max_iterations: Annotated[int, Field(ge=1, le=10000)] = 500  # implicit: CG iterations per substep
+
+    @model_validator(mode="after")
+    def _laplacian(self) -> "ViscosityParams":
+        if self.method == "explicit" and self.laplacian == "weiler":
+            raise ValueError('laplacian "mcg03" or "morris" with method "explicit" ("weiler" is implicit only)')
+        if self.method != "explicit" and self.laplacian == "mcg03":
+            raise ValueError('laplacian "weiler" or "morris" with an implicit method')
+        return self
+
+    @property
+    def operator(self) -> str:
+        if self.laplacian is not None:
+            return self.laplacian
+        return "mcg03" if self.method == "explicit" else "morris"
