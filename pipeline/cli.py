@@ -13,13 +13,10 @@ from pathlib import Path
 
 from .cache import CacheError, CacheReader
 from .shot import ShotError, load_shot
-from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunFailure, RunOptions, StageUnavailable, log, run_stages, setup_run_log
+from .errors import BadInput, RunFailure, StageUnavailable
+from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunOptions, log, run_stages, setup_run_log
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
-
-
-class BadInput(Exception):
-    pass
 
 
 def _frames(text: str) -> tuple[int, int]:

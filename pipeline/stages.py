@@ -14,17 +14,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .errors import RunFailure, StageUnavailable  # noqa: F401  (re-exported: solver and render import them from here)
 from .shot import LoadedShot
 
 log = logging.getLogger("tallow")
-
-
-class StageUnavailable(Exception):
-    """A stage whose implementation is not installed or not built yet."""
-
-
-class RunFailure(Exception):
-    """A failure during the run (exit status 1): the message says frame, particle and term."""
 
 
 @dataclass(frozen=True)
