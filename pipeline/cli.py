@@ -185,7 +185,7 @@ def cmd_validate(args) -> int:
 def cmd_bench(args) -> int:
     import importlib
 
-    module = {"solver": "pipeline.bench", "render": "render.bench", "export": "render.export.bench"}[args.what]
+    module = {"solver": "pipeline.bench.solver", "render": "render.bench", "export": "render.export.bench"}[args.what]
     try:
         mod = importlib.import_module(module)
     except ModuleNotFoundError as exc:

@@ -2,10 +2,10 @@
 reference dam break in SPlisHSPlasH (PyPI `pysplishsplash`), DFSPH or WCSPH, on this machine.
 
 `run_splishsplash(size, sim_time, method="dfsph")` returns one bench row (the keys of
-pipeline/bench.py's rows). The peer runs in a child process: its bundled libGLdispatch needs
+pipeline/bench/solver.py's rows). The peer runs in a child process: its bundled libGLdispatch needs
 LD_PRELOAD of the system one (dambreak.md), and its OpenMP threads are set to the cores here.
 `run_tallow_dfsph(size, arch, sim_time)`: the same dam break through tallow's DFSPH shot
-(shots/dambreak_<size>_dfsph.toml), measured the way bench.py measures the WCSPH one.
+(shots/dambreak_<size>_dfsph.toml), measured the way bench/solver.py measures the WCSPH one.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 RADIUS = {"28k": 0.012, "101k": 0.008}
 GLDISPATCH = "/lib/x86_64-linux-gnu/libGLdispatch.so.0"
 
@@ -127,11 +127,11 @@ def _peer_version() -> str:
 
 
 def run_tallow_dfsph(size: str, arch: str, sim_time: float) -> dict:
-    """tallow's DFSPH dam break, timed like bench.run_dambreak (compile outside the loop); the
-    density error is the mean compression |ρ/ρ0 − 1|⁺ at the end (fresh density of the last positions)."""
+    """tallow's DFSPH dam break, timed like pipeline.bench.solver.run_dambreak (compile outside the
+    loop); the density error is the mean compression |ρ/ρ0 − 1|⁺ at the end (fresh density of the
+    last positions)."""
+    from pipeline.shot import load_shot
     from solver.simulate import Simulation
-
-    from .shot import load_shot
 
     shot = load_shot(ROOT / "shots" / f"dambreak_{size}_dfsph.toml")
     t0 = time.perf_counter()
@@ -167,7 +167,7 @@ def run_tallow_dfsph(size: str, arch: str, sim_time: float) -> dict:
 
 
 def main(argv=None) -> int:
-    """python -m pipeline.bench_peer [SIZE] [SIM_TIME] [--no-peer]: tallow DFSPH and the peer, one table."""
+    """python -m pipeline.bench.peer [SIZE] [SIM_TIME] [--no-peer]: tallow DFSPH and the peer, one table."""
     argv = list(sys.argv[1:] if argv is None else argv)
     peer = "--no-peer" not in argv
     argv = [a for a in argv if a != "--no-peer"]

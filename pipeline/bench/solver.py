@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .shot import load_shot
+from pipeline.errors import BadInput
+from pipeline.shot import load_shot
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 SIZES = {"28k": ("dambreak_28k.toml", 1.0), "28k-ghost": ("dambreak_28k_ghost.toml", 1.0),
          "101k": ("dambreak_101k.toml", 0.25),
          "28k-dfsph": ("dambreak_28k_dfsph.toml", 1.0), "101k-dfsph": ("dambreak_101k_dfsph.toml", 0.25)}
@@ -126,8 +127,6 @@ def run_cli(args) -> int:
     sizes = [s.strip() for s in args.sizes.split(",") if s.strip()]
     bad = [s for s in sizes if s not in SIZES]
     if bad:
-        from .cli import BadInput
-
         raise BadInput(f"bench solver --sizes: expected some of {list(SIZES)}, got {bad}")
     sim_time = float(os.environ["TALLOW_BENCH_TIME"]) if os.environ.get("TALLOW_BENCH_TIME") else None
     rows = []
@@ -136,10 +135,8 @@ def run_cli(args) -> int:
         print(json.dumps({k: v for k, v in rows[-1].items() if k != "profile_ms"}), flush=True)
     if args.peer == "splishsplash":
         try:
-            from .bench_peer import run_splishsplash
+            from .peer import run_splishsplash
         except ImportError:
-            from .cli import BadInput
-
             raise BadInput("bench --peer splishsplash: the peer runner is not in this build") from None
         rows += [run_splishsplash(s.removesuffix("-dfsph"), sim_time or SIZES[s][1]) for s in sizes
                  if s.endswith("-dfsph")]
