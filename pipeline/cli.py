@@ -177,7 +177,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validation import run_cli
+    from .validation.cli import run_cli
 
     return run_cli(args)
 

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from pipeline import validation_heat as vh
+from pipeline.validation import heat as vh
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -8,7 +8,7 @@ import pytest
 
 from pipeline.shot import ShotError
 from pipeline.validation import CASES
-from pipeline.validation_stability import _wax_slope_text
+from pipeline.validation.stability import _wax_slope_text
 
 pytestmark = pytest.mark.slow
 
@@ -161,7 +161,7 @@ method = "implicit"
 
 
 def test_auto_viscosity_is_explicit_when_the_step_allows(cpu):
-    from pipeline.validation import poiseuille
+    from pipeline.validation.flow import poiseuille
 
     r = poiseuille(True, cpu, laplacian="morris", nu=1e-2, method="auto", times=(3e-4,))
     assert r.details["cg"]["solves"] > 0 and r.details["cg"]["explicit_steps"] == 0  # dt ≫ limit: CG
@@ -169,7 +169,7 @@ def test_auto_viscosity_is_explicit_when_the_step_allows(cpu):
 
 
 def test_explicit_viscosity_stops_with_a_diagnosis_at_the_stiff_end(cpu):
-    from pipeline.validation import _shot
+    from pipeline.validation.common import _shot
     from solver.simulate import Simulation, TimeStepTooSmall
 
     sim = Simulation(_shot(_wax_slope_text(1e5, "explicit")), cpu)
@@ -200,7 +200,7 @@ def test_dfsph_ghost_explicit_viscosity_stiff_wax_stays_bounded(cpu):
     """DFSPH + ghost (air ghosts) + explicit viscosity at μ = 1e3 on the wax slope: dt is the viscous
     limit (~1e-6 s). The viscous acceleration must not shrink the scheme's own step Δt_s that scales
     the density solve's standing-error correction: it did, and the run diverged within 5 substeps."""
-    from pipeline.validation import _shot
+    from pipeline.validation.common import _shot
     from solver.simulate import Simulation
 
     sim = Simulation(_shot(_wax_slope_text(1e3, "explicit", "dfsph")), cpu)

@@ -1,10 +1,6 @@
-"""Stability validation cases (issue 5): the incompressible scheme, implicit viscosity, elastic
-solids and the viscosity sweep, each built as a shot and run through the normal solver path.
-
-    hydrostatic_dfsph    DFSPH column at rest: mean compression ≤ 0.1 % (VALIDATION: IISPH/DFSPH class)
-    poiseuille_implicit  implicit viscosity, ν = 1e-6 and 1e-2 m²/s: steady u(y) within 2 %
-    cantilever           elastic beam under its own weight: tip deflection within 5 % of ρgAL⁴/(8EI)
-    viscosity_sweep      wax slope at μ = 1e-3 … 1e5 Pa·s: no NaN, front speed falls with μ, 1e5 barely moves
+"""Stability validation cases (issue 5): hydrostatic_dfsph, poiseuille_implicit, cantilever,
+viscosity_sweep. The incompressible scheme, implicit viscosity, elastic solids and the viscosity
+sweep, each built as a shot and run through the normal solver path.
 """
 
 from __future__ import annotations
@@ -14,8 +10,8 @@ import time
 
 import numpy as np
 
-from .validation import CASES as ALL_CASES
-from .validation import G, CaseResult, _liquid, _simulation, hydrostatic_shot, poiseuille
+from .common import G, ROOT, CaseResult, _liquid, _shot, _simulation
+from .flow import hydrostatic_shot, poiseuille
 
 
 def _fresh_density(sim) -> np.ndarray:
@@ -82,12 +78,6 @@ def poiseuille_implicit(quick: bool, arch: str) -> CaseResult:
                       {k: {"error": round(r.error, 5), **{d: v for d, v in r.details.items() if d in (
                           "cg", "substeps", "dt_over_explicit_limit") or d.startswith("t=")}}
                        for k, r in runs.items()})
-
-
-CASES = {
-    "hydrostatic_dfsph": hydrostatic_dfsph,
-    "poiseuille_implicit": poiseuille_implicit,
-}
 
 
 # ---------------------------------------------------------------- cantilever
@@ -179,17 +169,12 @@ def cantilever(quick: bool, arch: str) -> CaseResult:
                        "anchored": elastic.anchored_count, "max_strain": round(float(elastic.max_strain[None]), 5)})
 
 
-CASES["cantilever"] = cantilever
-
-
 # ---------------------------------------------------------------- viscosity sweep (hard cases)
 SWEEP_MU = (1e-3, 1e-1, 10.0, 1e3, 1e5)
 
 
 def _wax_slope_text(mu: float, method: str, scheme: str | None = None) -> str:
-    from pathlib import Path
-
-    src = (Path(__file__).resolve().parents[1] / "shots" / "wax_slope.toml").read_text()
+    src = (ROOT / "shots" / "wax_slope.toml").read_text()
     old = "material_overrides = { viscosity_table = [[20.0, 0.5]] }"
     assert old in src, "shots/wax_slope.toml changed: update the sweep's override"
     text = src.replace(old, f"material_overrides = {{ viscosity_table = [[20.0, {mu!r}]] }}")
@@ -211,8 +196,6 @@ def sweep_run(mu: float, method: str, duration: float, arch: str, step_budget: i
     simulated second, substeps; or, for an explicit run whose viscous limit would need more than
     `step_budget` substeps, the first step's verdict without running it."""
     from solver.simulate import Simulation, SimulationDiverged, TimeStepTooSmall
-
-    from .validation import _shot
 
     sim = Simulation(_shot(_wax_slope_text(mu, method, scheme)), arch)
     liq = _liquid(sim)
@@ -294,7 +277,3 @@ def viscosity_sweep(quick: bool, arch: str) -> CaseResult:
                            "explicit": {f"{r['mu']:g}": row(r) for r in explicit}}
     return CaseResult("viscosity_sweep", "front speed(1e5) / front speed(1e-3) (implicit)", ratio, 0.05, passed,
                       particles, round(time.perf_counter() - t0, 2), details)
-
-
-CASES["viscosity_sweep"] = viscosity_sweep
-ALL_CASES.update(CASES)

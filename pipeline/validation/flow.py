@@ -1,61 +1,20 @@
-"""Validation cases: each builds its set-up as a shot file, loads it through the normal shot path,
-runs the solver and measures its error against a reference no one here chose (VALIDATION.md).
-
-`tallow validate [CASE...] [--list] [--json] [--quick]`; the test suite runs the quick variants.
+"""Flow validation cases (VALIDATION.md): hydrostatic, poiseuille, dambreak, stickiness. Each builds
+its set-up as a shot file, loads it through the normal shot path, runs the solver and measures its
+error against a reference no one here chose.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .shot import load_shot
+from pipeline.shot import load_shot
 
-G = 9.81
-
-
-@dataclass
-class CaseResult:
-    case: str
-    metric: str
-    error: float
-    tolerance: float
-    passed: bool
-    particles: int
-    wall_s: float
-    details: dict = field(default_factory=dict)
-
-    def public(self) -> dict:
-        d = asdict(self)
-        return {k: d[k] for k in ("case", "metric", "error", "tolerance", "passed", "particles", "wall_s")} | {
-            "details": self.details}
-
-
-def _shot(text: str):
-    folder = Path(tempfile.mkdtemp(prefix="tallow-validate-"))
-    path = folder / "case.toml"
-    path.write_text(text)
-    return load_shot(path)
-
-
-def _simulation(text: str, arch: str):
-    from solver.simulate import Simulation
-
-    return Simulation(_shot(text), arch)
-
-
-def _liquid(sim):
-    s = sim.state
-    phase = s.phase.to_numpy()[: s.n]
-    mask = phase == 1
-    return {"position": s.position.to_numpy()[: s.n][mask], "velocity": s.velocity.to_numpy()[: s.n][mask],
-            "density": s.density.to_numpy()[: s.n][mask]}
+from .common import G, ROOT, CaseResult, _liquid, _simulation
 
 
 # ---------------------------------------------------------------- hydrostatic column
@@ -240,8 +199,7 @@ def dambreak(quick: bool, arch: str) -> CaseResult:
 # ---------------------------------------------------------------- stickiness (seed figs. 27-29)
 def stickiness(quick: bool, arch: str) -> CaseResult:
     """The same blob on the same slope with α = 0.2, 0.5, 0.8 travels strictly farther as α grows."""
-    root = Path(__file__).resolve().parents[1]
-    src = (root / "shots" / "wax_slope.toml").read_text()
+    src = (ROOT / "shots" / "wax_slope.toml").read_text()
     duration = 0.6 if quick else 1.5
     travel, airborne = {}, {}
     t0 = time.perf_counter()
@@ -277,57 +235,3 @@ def _airborne(sim) -> int:
     phase = s.phase.to_numpy()[s.n_boundary: s.n]
     return int(np.count_nonzero((phase == 1) & (counts == 0)))
 
-
-CASES = {
-    "hydrostatic": hydrostatic,
-    "poiseuille": poiseuille,
-    "dambreak": dambreak,
-    "stickiness": stickiness,
-}
-
-
-def _heat_case(name: str, doc: str):
-    """A heat case from validation_heat, imported when run (that module imports this one)."""
-    def run(quick: bool, arch: str) -> CaseResult:
-        from . import validation_heat
-
-        return getattr(validation_heat, name)(quick, arch)
-    run.__doc__ = doc
-    return run
-
-
-CASES.update({
-    "gaussian_conduction": _heat_case("gaussian_conduction", "3D Gaussian conduction: relative L2 ≤ 1 %, energy drift ≤ 1e-5, error falls with h."),
-    "stefan": _heat_case("stefan", "Paraffin melting from a face held at 80 °C: front s(t) = 2λ√(α t) within 3 % at 60 s and 600 s."),
-    "radiative_cooling": _heat_case("radiative_cooling", "A lumped body (one particle: Biot 0) cools by emission: t(T) within 0.5 % of the closed form."),
-    "point_source": _heat_case("point_source", "Point-source irradiance a·E·A on lit face particles within 2 %; zero in an occluder's shadow."),
-})
-
-
-from . import validation_stability  # noqa: E402,F401  (registers issue 5's cases into CASES)
-
-
-def run_cli(args) -> int:
-    from solver import runtime
-
-    if args.list:
-        for name, fn in CASES.items():
-            print(f"{name:14s} {fn.__doc__.strip().splitlines()[0]}")
-        return 0
-    names = args.cases or list(CASES)
-    unknown = [n for n in names if n not in CASES]
-    if unknown:
-        from .cli import BadInput
-
-        raise BadInput(f"validate: unknown case(s) {unknown}; expected some of {list(CASES)}")
-    runtime.init(args.arch)
-    results = [CASES[n](args.quick, args.arch) for n in names]
-    if args.json:
-        print(json.dumps([r.public() for r in results], indent=2))
-    else:
-        print(f"{'case':14s} {'metric':48s} {'error':>10s} {'tol':>7s} {'pass':>5s} {'particles':>9s} {'wall s':>7s}")
-        for r in results:
-            print(f"{r.case:14s} {r.metric[:48]:48s} {r.error:10.4g} {r.tolerance:7.3g} {str(r.passed):>5s} "
-                  f"{r.particles:9d} {r.wall_s:7.1f}")
-            print(f"{'':14s} {r.details}")
-    return 0 if all(r.passed for r in results) else 1

@@ -1,10 +1,6 @@
-"""Heat validation cases (VALIDATION.md, Heat): each writes a shot, loads it through the normal
-shot path and runs the solver's heat terms against an analytic reference.
-
-    gaussian_conduction   3D Gaussian spreading in a periodic box; L2 error, energy drift, order
-    stefan                one-phase Stefan problem, paraffin: melting front at 60 s and 600 s
-    radiative_cooling     lumped Stefan-Boltzmann cooling: t(T) against the closed form
-    point_source          irradiance of lit particles a·E, zero in an occluder's shadow
+"""Heat validation cases (VALIDATION.md, Heat): gaussian_conduction, stefan, radiative_cooling,
+point_source. Each writes a shot, loads it through the normal shot path and runs the solver's heat
+terms against an analytic reference.
 """
 
 from __future__ import annotations
@@ -14,16 +10,7 @@ import time
 
 import numpy as np
 
-from .validation import CaseResult, _shot
-
-CELSIUS = 273.15
-SIGMA_SB = 5.670374419e-8
-
-
-def _sim(text: str, arch: str):
-    from solver.simulate import Simulation
-
-    return Simulation(_shot(text), arch)
+from .common import CELSIUS, SIGMA_SB, CaseResult, _simulation
 
 
 def _dynamic(sim, name: str) -> np.ndarray:
@@ -77,7 +64,7 @@ dt_max = 1000.0
 sound_speed = 1.0e-6
 [terms.conduction]
 """
-    sim = _sim(text, arch)
+    sim = _simulation(text, arch)
     x = _dynamic(sim, "position").astype(np.float64)
     centre = np.full(3, box / 2)
     t0_field = t_inf + gaussian_reference(x, centre, sigma0, alpha, 0.0, amp, box)
@@ -181,7 +168,7 @@ def stefan(quick: bool, arch: str, latent_heat: bool = True) -> CaseResult:
     length = 2 * lam * math.sqrt(alpha * times[-1]) * 1.3
     length = math.ceil(length / dx) * dx
     t0 = time.perf_counter()
-    sim = _sim(stefan_shot(dx, length, latent_heat), arch)
+    sim = _simulation(stefan_shot(dx, length, latent_heat), arch)
     cross = (6 * dx) ** 2
     # boundary particles impose T_w at their own positions (as ghost nodes of a finite-difference
     # grid do): the held face is the plane of the wall's first particle layer, x_face = −dx/2;
@@ -213,7 +200,10 @@ def radiative_time(temp: float, t0: float, t_inf: float, k: float) -> float:
 
 
 def radiative_cooling(quick: bool, arch: str) -> CaseResult:
-    """A lumped body (one particle: Biot 0) cools by emission: simulated t(T) within 0.5 % of the closed form."""
+    """A lumped body (one particle: Biot 0) cools by emission: t(T) within 0.5 % of the closed form.
+
+    At 1/4, 1/2, 3/4 and all of the closed form's t(320 K), the closed form's t at the simulated T
+    is compared with the simulated time."""
     t0_k, t_inf_k = 350.0, 293.0
     s = 0.015  # one particle whose A/m is that of a 1 cm sphere (A = 4.5 s² with the cubic kernel)
     text = f"""
@@ -241,7 +231,7 @@ sound_speed = 1.0e-6
 ambient_c = {t_inf_k - CELSIUS}
 """
     start = time.perf_counter()
-    sim = _sim(text, arch)
+    sim = _simulation(text, arch)
     sim.advance_to(1e-6, 2)  # one tiny step: the surface pass has run, T is still T0
     s_ = sim.state
     area = float(_dynamic(sim, "surface_area")[0])
@@ -264,7 +254,9 @@ ambient_c = {t_inf_k - CELSIUS}
 
 # ---------------------------------------------------------------- point-source irradiance
 def point_source(quick: bool, arch: str) -> CaseResult:
-    """A plate facing a point source, half of it behind a screen: lit front particles absorb
+    """Point-source irradiance a·E·A on lit face particles within 2 %; zero in an occluder's shadow.
+
+    A plate facing a point source, half of it behind a screen: lit front particles absorb
     a·E·A (E = P cos θ / 4πd²) within 2 %; shadowed ones and the layers behind the face absorb 0."""
     s = 2.0e-3
     d = 0.05  # source to the plate's lit face
@@ -305,7 +297,7 @@ sound_speed = 1.0e-6
 resolution = {256 if quick else 512}
 """
     start = time.perf_counter()
-    sim = _sim(text, arch)
+    sim = _simulation(text, arch)
     h0 = _dynamic(sim, "enthalpy").copy()
     ids0 = _dynamic(sim, "id").copy()
     duration = 0.1

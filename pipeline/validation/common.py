@@ -1,0 +1,53 @@
+"""What the validation cases share: the result row, the shot path a case's set-up goes through,
+the liquid's arrays, physical constants."""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from pipeline.shot import load_shot
+
+ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
+G = 9.81
+CELSIUS = 273.15
+SIGMA_SB = 5.670374419e-8
+
+
+@dataclass
+class CaseResult:
+    case: str
+    metric: str
+    error: float
+    tolerance: float
+    passed: bool
+    particles: int
+    wall_s: float
+    details: dict = field(default_factory=dict)
+
+    def public(self) -> dict:
+        d = asdict(self)
+        return {k: d[k] for k in ("case", "metric", "error", "tolerance", "passed", "particles", "wall_s")} | {
+            "details": self.details}
+
+
+def _shot(text: str):
+    folder = Path(tempfile.mkdtemp(prefix="tallow-validate-"))
+    path = folder / "case.toml"
+    path.write_text(text)
+    return load_shot(path)
+
+
+def _simulation(text: str, arch: str):
+    from solver.simulate import Simulation
+
+    return Simulation(_shot(text), arch)
+
+
+def _liquid(sim):
+    s = sim.state
+    phase = s.phase.to_numpy()[: s.n]
+    mask = phase == 1
+    return {"position": s.position.to_numpy()[: s.n][mask], "velocity": s.velocity.to_numpy()[: s.n][mask],
+            "density": s.density.to_numpy()[: s.n][mask]}

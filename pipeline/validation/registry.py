@@ -1,0 +1,50 @@
+"""Every validation case, by name, in the order `tallow validate` lists and runs them.
+
+A case is `run(quick, arch) -> CaseResult`; its one-line description is the first line of that
+function's docstring (nowhere else). `quick`: the case has a small variant, `run(True, arch)`,
+the one the test suite and `tallow validate --quick` run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from . import flow, heat, stability
+from .common import CaseResult
+
+
+@dataclass(frozen=True)
+class Case:
+    run: Callable[[bool, str], CaseResult]
+    quick: bool
+
+    def __post_init__(self):
+        if not (self.run.__doc__ or "").strip():
+            raise TypeError(f"validation case {self.run.__qualname__}: its docstring is its description")
+
+    @property
+    def description(self) -> str:
+        return self.run.__doc__.strip().splitlines()[0]
+
+    def __call__(self, quick: bool, arch: str) -> CaseResult:
+        return self.run(quick and self.quick, arch)
+
+
+CASES: dict[str, Case] = {
+    # flow
+    "hydrostatic": Case(flow.hydrostatic, quick=True),
+    "poiseuille": Case(flow.poiseuille, quick=True),
+    "dambreak": Case(flow.dambreak, quick=True),
+    "stickiness": Case(flow.stickiness, quick=True),
+    # heat
+    "gaussian_conduction": Case(heat.gaussian_conduction, quick=True),
+    "stefan": Case(heat.stefan, quick=True),
+    "radiative_cooling": Case(heat.radiative_cooling, quick=True),
+    "point_source": Case(heat.point_source, quick=True),
+    # stability (issue 5)
+    "hydrostatic_dfsph": Case(stability.hydrostatic_dfsph, quick=True),
+    "poiseuille_implicit": Case(stability.poiseuille_implicit, quick=True),
+    "cantilever": Case(stability.cantilever, quick=True),
+    "viscosity_sweep": Case(stability.viscosity_sweep, quick=True),
+}
