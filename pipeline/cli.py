@@ -13,13 +13,10 @@ from pathlib import Path
 
 from .cache import CacheError, CacheReader
 from .shot import ShotError, load_shot
-from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunFailure, RunOptions, StageUnavailable, log, run_stages, setup_run_log
+from .errors import BadInput, RunFailure, StageUnavailable
+from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunOptions, log, run_stages, setup_run_log
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
-
-
-class BadInput(Exception):
-    pass
 
 
 def _frames(text: str) -> tuple[int, int]:
@@ -180,7 +177,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validation import run_cli
+    from .validation.cli import run_cli
 
     return run_cli(args)
 
@@ -188,7 +185,7 @@ def cmd_validate(args) -> int:
 def cmd_bench(args) -> int:
     import importlib
 
-    module = {"solver": "pipeline.bench", "render": "render.bench", "export": "render.export.bench"}[args.what]
+    module = {"solver": "pipeline.bench.solver", "render": "render.bench", "export": "render.export.bench"}[args.what]
     try:
         mod = importlib.import_module(module)
     except ModuleNotFoundError as exc:
