@@ -6,11 +6,13 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb
 
-.PHONY: help setup system venv demo test test-fast bench clean
+.PHONY: help setup system venv demo test test-fast lint bench clean
 
 help:
 	@echo "make demo   - set up (first time) and run the default shot end to end -> out/<shot>/"
 	@echo "make test   - set up (first time) and run the whole test suite"
+	@echo "make lint   - import contracts"
+	@echo "make test-fast - unit and architecture tests (under 3 minutes)"
 	@echo "make bench  - solver benchmark (tables + plots in out/bench/)"
 	@echo "make setup  - system packages (when root on Debian) + virtual environment"
 
@@ -38,6 +40,12 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow" tests/unit tests/test_architecture.py
+
+lint: setup
+	$(VENV)/bin/lint-imports
 
 bench: setup
 	$(VENV)/bin/tallow bench solver

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.constants import ZERO_CELSIUS
 from pipeline.shot.model import BoxShape
 from pipeline.shot.render import RenderSpec
 
@@ -29,7 +30,6 @@ RESOLUTION = (1280, 720)
 FRAMES = 4  # timed frames per shape, after one warm-up frame (shader compilation)
 SHAPES = ("sphere", "ellipsoid", "anisotropic")
 GOAL_S = 0.5
-KELVIN = 273.15
 
 
 def bench_arrays(count: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -45,7 +45,7 @@ def bench_arrays(count: int, seed: int = 0) -> dict[str, np.ndarray]:
     temp_c = np.where(x[:, 0] > 0, 80.0, 30.0)  # warm side liquid, cold side solid
     return {"position": x.astype("f4"), "velocity": np.tile(np.array([0.0, -0.03, 0.0], "f4"), (n, 1)),
             "mass": np.full(n, 900 * s ** 3, "f4"), "radius": np.full(n, s / 2, "f4"), "h": np.full(n, 2 * s, "f4"),
-            "density": np.full(n, 900.0, "f4"), "temperature": (temp_c + KELVIN).astype("f4"),
+            "density": np.full(n, 900.0, "f4"), "temperature": (temp_c + ZERO_CELSIUS).astype("f4"),
             "phase": np.where(temp_c > 55, 1, 0).astype("u1"), "object": np.zeros(n, "i2")}
 
 

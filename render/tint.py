@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-KELVIN = 273.15
+from pipeline.constants import ZERO_CELSIUS
+
 LIQUID = 1
 
 
@@ -19,7 +20,7 @@ def particle_tint(phase: np.ndarray, temperature_k: np.ndarray, melt_k: np.ndarr
 
 def melting_points_k(objects: np.ndarray, melt_by_object: dict[int, float], default_c: float) -> np.ndarray:
     """Melting point per particle (K) from its `object` index; `default_c` where unknown."""
-    out = np.full(len(objects), default_c + KELVIN)
+    out = np.full(len(objects), default_c + ZERO_CELSIUS)
     for index, melt_c in melt_by_object.items():
-        out[objects == index] = melt_c + KELVIN
+        out[objects == index] = melt_c + ZERO_CELSIUS
     return out

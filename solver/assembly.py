@@ -97,7 +97,7 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
                         force_factor=sol.force_factor)
     for part in [*(ctx.services[svc] for svc in services), *terms, scheme]:
         if restart is None:
-            part.start()
+            part.begin_run()
         else:
             part.restore(meta)
     return Assembly(arch=arch, layout=layout, state=state, grid=grid, ctx=ctx, terms=terms, parts=parts,

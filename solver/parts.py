@@ -22,7 +22,7 @@ that is not there compiles nothing):
     end_substep(dt)                           python, after the position update
     dt_limit() -> (seconds, reason)           python, the largest stable step it allows
 
-Restart: `start()` on a fresh run, `restore(meta)` on a resume, `restart_meta()` what the frame
+Restart: `begin_run()` on a fresh run, `restore(meta)` on a resume, `restart_meta()` what the frame
 carries for it, `stats()` what the run reports.
 """
 
@@ -85,7 +85,7 @@ class Part:
         return float("inf"), self.name
 
     # ------------------------------------------------------------ restart and reporting
-    def start(self) -> None:
+    def begin_run(self) -> None:
         """A fresh run begins (initial conditions that depend on the part)."""
 
     def restore(self, meta: dict) -> None:

@@ -17,6 +17,7 @@ import time
 
 from pipeline import __version__
 from pipeline.cache import CacheReader, CacheWriter, Manifest
+from pipeline.errors import RunFailure
 from pipeline.shot import LoadedShot
 
 from . import runtime
@@ -154,8 +155,6 @@ class Simulation:
 
 # ---------------------------------------------------------------- the stage
 def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
-    from pipeline.stages import RunFailure  # until pipeline.errors lands
-
     spec = shot.spec
     start, end = spec.shot.frames[0], options.frames[1]
     fps = spec.shot.fps

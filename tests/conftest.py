@@ -14,3 +14,38 @@ def tallow_cmd():
     """The installed console script, run as a subprocess (real exit status, real argv)."""
     exe = Path(sys.executable).with_name("tallow")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "pipeline.cli"]
+
+
+CUBE_SHOT = """
+[shot]
+name = "cube"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.02, 0.02, 0.02]
+walls = "none"
+[[objects]]
+name = "cube"
+material = "paraffin"
+shape = {{ type = "box", min = [0.004, 0.004, 0.004], max = [0.016, 0.016, 0.016] }}
+spacing = 0.002
+temperature_c = {temperature_c}
+phase = "{phase}"
+[solver]
+gravity = [0.0, 0.0, 0.0]
+dt_max = 0.05
+[solver.wcsph]
+sound_speed = {sound_speed}
+"""
+
+
+@pytest.fixture
+def cube_shot(tmp_path):
+    """A 6x6x6 paraffin cube without walls or gravity, plus `extra` TOML (terms, sources)."""
+    from pipeline.shot import load_shot
+
+    def make(extra: str = "", temperature_c: float = 40.0, phase: str = "solid", sound_speed: float = 1.0e-6):
+        path = tmp_path / "cube.toml"
+        path.write_text(CUBE_SHOT.format(temperature_c=temperature_c, phase=phase, sound_speed=sound_speed) + extra)
+        return load_shot(path)
+
+    return make

@@ -1,9 +1,9 @@
-"""Peer runs for `tallow bench solver --peer splishsplash` (../shared/bench/dambreak.md): the
+"""Peer runs for `tallow bench solver --peer splishsplash` (docs/benchmarks.md): the
 reference dam break in SPlisHSPlasH (PyPI `pysplishsplash`), DFSPH or WCSPH, on this machine.
 
 `run_splishsplash(size, sim_time, method="dfsph")` returns one bench row (the keys of
 pipeline/bench/solver.py's rows). The peer runs in a child process: its bundled libGLdispatch needs
-LD_PRELOAD of the system one (dambreak.md), and its OpenMP threads are set to the cores here.
+LD_PRELOAD of the system one (docs/benchmarks.md), and its OpenMP threads are set to the cores here.
 `run_tallow_dfsph(size, arch, sim_time)`: the same dam break through tallow's DFSPH shot
 (shots/dambreak_<size>_dfsph.toml), measured the way bench/solver.py measures the WCSPH one.
 """
@@ -26,7 +26,7 @@ GLDISPATCH = "/lib/x86_64-linux-gnu/libGLdispatch.so.0"
 
 
 def dambreak_scene(radius: float, method: str, box_obj: str) -> dict:
-    """The dambreak.md scene: tank [-0.8, 0.8] x [0, 2] x [-0.4, 0.4], block [-0.8, -0.2] x [0, 1.2] x
+    """The reference dam-break scene (docs/benchmarks.md): tank [-0.8, 0.8] x [0, 2] x [-0.4, 0.4], block [-0.8, -0.2] x [0, 1.2] x
     [-0.3, 0.3], ρ0 1000, viscosity 0.01 (Standard), volume-map walls (Bender 2019)."""
     cfg = {"particleRadius": radius, "numberOfStepsPerRenderUpdate": 1, "gravitation": [0, -9.81, 0],
            "cflMethod": 1, "cflFactor": 1, "cflMaxTimeStepSize": 0.005, "boundaryHandlingMethod": 2}

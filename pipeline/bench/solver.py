@@ -1,4 +1,4 @@
-"""`tallow bench solver`: the reference dam break (../shared/bench/dambreak.md) at 28k and 101k.
+"""`tallow bench solver`: the reference dam break (docs/benchmarks.md) at 28k and 101k.
 
 Prints, per run: particles, substeps, simulated s, loop wall s (set-up and compile apart), wall s
 per simulated s, particle-steps per s, mean and max compression |ρ/ρ0 − 1|⁺ at the end, front x;

@@ -20,11 +20,12 @@ def thermal_cost(shot_path: str, frames: int = 24, arch: str = "cpu", skip: int 
 
     from solver import runtime
     from solver.simulate import Simulation
-    from solver.thermal import HEAT_TERMS
+    from solver.parts import Role
 
     runtime.init(arch)
     sim = Simulation(load_shot(shot_path), arch)
-    spent = {t.name: 0.0 for t in sim.terms if t.name in HEAT_TERMS}
+    heat = [t for t in sim.terms if Role.HEAT_SOURCE in t.roles or t.name == "phase_change"]
+    spent = {t.name: 0.0 for t in heat}
 
     def timed(term, hook):
         inner = getattr(term, hook)
@@ -40,7 +41,7 @@ def thermal_cost(shot_path: str, frames: int = 24, arch: str = "cpu", skip: int 
     fps = sim.shot.spec.shot.fps
     sim.advance_to(skip / fps, skip)  # compile everything first (and let the melt start)
     for t in sim.terms:
-        if t.name in HEAT_TERMS:
+        if t in heat:
             timed(t, "begin_substep")
             timed(t, "end_substep")
     ti.sync()

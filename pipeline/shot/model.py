@@ -10,12 +10,13 @@ from typing import Annotated, Literal, Union
 
 from pydantic import Field, create_model, field_validator, model_validator
 
-from solver.terms.registry import TERMS
+
 
 from .base import PositiveFloat, Spec, Vec3
 from .export import ExportSpec
 from .render import RenderSpec
 from .shapes import BoxShape, CylinderShape, MeshShape, PlaneShape, Shape, SphereShape
+from .terms import TERMS
 
 # ---------------------------------------------------------------- [shot]
 class ShotSection(Spec):

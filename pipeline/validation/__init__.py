@@ -1,4 +1,4 @@
-"""Validation cases (VALIDATION.md): each builds its set-up as a shot file, loads it through the
+"""Validation cases (docs/validation.md): each builds its set-up as a shot file, loads it through the
 normal shot path, runs the solver and measures its error against a reference no one here chose.
 
 `registry.CASES` lists every case by name (flow.py, heat.py, stability.py hold them; common.py

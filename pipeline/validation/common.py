@@ -11,8 +11,6 @@ from pipeline.shot import load_shot
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 G = 9.81
-CELSIUS = 273.15
-SIGMA_SB = 5.670374419e-8
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Flow validation cases (VALIDATION.md): hydrostatic, poiseuille, dambreak, stickiness. Each builds
+"""Flow validation cases (docs/validation.md): hydrostatic, poiseuille, dambreak, stickiness. Each builds
 its set-up as a shot file, loads it through the normal shot path, runs the solver and measures its
 error against a reference no one here chose.
 """
@@ -134,8 +134,8 @@ laplacian = "{laplacian}"
     name = "poiseuille" if nu == 1e-6 else f"poiseuille_nu{nu:g}"
     extra = {}
     visc = next(t for t in sim.terms if t.name == "viscosity")
-    if hasattr(visc, "stats"):
-        extra = {"cg": dict(visc.stats), "substeps": sim.substeps,
+    if hasattr(visc, "cg_stats"):
+        extra = {"cg": dict(visc.cg_stats), "substeps": sim.substeps,
                  "dt_over_explicit_limit": round(sim.time / max(sim.substeps, 1) / visc.explicit_limit(), 2)}
     return CaseResult(name, "max relative L2 of u(y,t)", err, 0.02, err <= 0.02, sim.state.n_dynamic,
                       round(time.perf_counter() - t0, 2), {k: round(v, 5) for k, v in errors.items()} | {

@@ -1,4 +1,4 @@
-"""Heat validation cases (VALIDATION.md, Heat): gaussian_conduction, stefan, radiative_cooling,
+"""Heat validation cases (docs/validation.md, heat): gaussian_conduction, stefan, radiative_cooling,
 point_source. Each writes a shot, loads it through the normal shot path and runs the solver's heat
 terms against an analytic reference.
 """
@@ -10,13 +10,22 @@ import time
 
 import numpy as np
 
-from .common import CELSIUS, SIGMA_SB, CaseResult, _simulation
+from pipeline.constants import STEFAN_BOLTZMANN as SIGMA_SB
+from pipeline.constants import ZERO_CELSIUS as CELSIUS
+
+from .common import CaseResult, _simulation
 
 
 def _dynamic(sim, name: str) -> np.ndarray:
     s = sim.state
     return getattr(s, name).to_numpy()[s.n_boundary: s.n]
 
+
+
+def _budget(sim):
+    from solver.services.heat_budget import HeatBudget
+
+    return sim.service(HeatBudget)
 
 # ---------------------------------------------------------------- Gaussian conduction (3D)
 def gaussian_reference(x: np.ndarray, centre, sigma0: float, alpha: float, t: float, amplitude: float,
@@ -70,7 +79,7 @@ sound_speed = 1.0e-6
     t0_field = t_inf + gaussian_reference(x, centre, sigma0, alpha, 0.0, amp, box)
     sim.set_temperature(t0_field)
     m = _dynamic(sim, "mass").astype(np.float64)
-    e0 = sim.ctx.thermal.energy()
+    e0 = _budget(sim).energy()
     excess0 = float(np.sum(m * c * (t0_field - t_inf)))
     absolute0 = float(np.sum(m * c * t0_field))
     steps = sim.advance_to(t_end, 2)
@@ -78,7 +87,7 @@ sound_speed = 1.0e-6
     t = _dynamic(sim, "temperature").astype(np.float64)
     ref = gaussian_reference(x, centre, sigma0, alpha, t_end, amp, box)
     err = float(np.linalg.norm((t - t_inf) - ref) / np.linalg.norm(ref))
-    drift = sim.ctx.thermal.energy() - e0
+    drift = _budget(sim).energy() - e0
     return {"spacing": dx, "per_sigma": per_sigma, "particles": sim.state.n_dynamic, "substeps": steps,
             "rel_l2": err, "energy_drift_rel_excess": abs(drift) / excess0,
             "energy_drift_rel_total": abs(drift) / absolute0}
@@ -107,7 +116,7 @@ STEFAN_TABLE = [(0.01, 0.0706), (0.05, 0.1568), (0.1, 0.2200), (0.2, 0.3064), (0
 
 
 def stefan_lambda(st: float) -> float:
-    """Root of λ e^(λ²) erf(λ) = St / √π (bisection; VALIDATION.md's table checks it)."""
+    """Root of λ e^(λ²) erf(λ) = St / √π (bisection; the table in docs/validation.md checks it)."""
     lo, hi = 1e-6, 5.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
@@ -194,7 +203,7 @@ def stefan(quick: bool, arch: str, latent_heat: bool = True) -> CaseResult:
 
 # ---------------------------------------------------------------- lumped radiative cooling
 def radiative_time(temp: float, t0: float, t_inf: float, k: float) -> float:
-    """t(T) of m c dT/dt = −ε σ A (T⁴ − T∞⁴), k = ε σ A / (m c) (VALIDATION.md)."""
+    """t(T) of m c dT/dt = −ε σ A (T⁴ − T∞⁴), k = ε σ A / (m c) (docs/validation.md)."""
     return 1.0 / (4 * k * t_inf ** 3) * (math.log((t0 - t_inf) * (temp + t_inf) / ((t0 + t_inf) * (temp - t_inf)))
                                          + 2 * (math.atan(temp / t_inf) - math.atan(t0 / t_inf)))
 

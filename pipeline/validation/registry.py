@@ -42,7 +42,7 @@ CASES: dict[str, Case] = {
     "stefan": Case(heat.stefan, quick=True),
     "radiative_cooling": Case(heat.radiative_cooling, quick=True),
     "point_source": Case(heat.point_source, quick=True),
-    # stability (issue 5)
+    # stability
     "hydrostatic_dfsph": Case(stability.hydrostatic_dfsph, quick=True),
     "poiseuille_implicit": Case(stability.poiseuille_implicit, quick=True),
     "cantilever": Case(stability.cantilever, quick=True),

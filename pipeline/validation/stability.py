@@ -1,4 +1,4 @@
-"""Stability validation cases (issue 5): hydrostatic_dfsph, poiseuille_implicit, cantilever,
+"""Stability validation cases: hydrostatic_dfsph, poiseuille_implicit, cantilever,
 viscosity_sweep. The incompressible scheme, implicit viscosity, elastic solids and the viscosity
 sweep, each built as a shot and run through the normal solver path.
 """
@@ -131,7 +131,7 @@ def cantilever(quick: bool, arch: str) -> CaseResult:
     E = 12 * rho * G * L**4 / (8 * 0.02 * L * t**2)
     I = t**4 / 12
     A = t * t
-    omega = 1.875**2 / L**2 * math.sqrt(E * I / (rho * A))  # first mode (VALIDATION.md)
+    omega = 1.875**2 / L**2 * math.sqrt(E * I / (rho * A))  # first mode (docs/validation.md)
     damping = 2.0 * omega  # ~critical for the first mode: settles in about one period
     period = 2 * math.pi / omega
     t_end = (1.75 if quick else 2.5) * period
@@ -235,8 +235,8 @@ def sweep_run(mu: float, method: str, duration: float, arch: str, step_budget: i
                front_speed=(_front(x) - front0) / duration, substeps=sim.substeps,
                leading_particle_travel=float(x[:, 0].max()) - float(liq0_max),
                wall_per_sim_s=wall / duration, spacing=spacing)
-    if hasattr(visc, "stats"):
-        st = visc.stats
+    if hasattr(visc, "cg_stats"):
+        st = visc.cg_stats
         out["cg_iterations_per_solve"] = round(st["iterations"] / max(st["solves"], 1), 1)
         out["cg_unconverged"] = st["unconverged"]
     return out

@@ -12,9 +12,10 @@ from typing import Callable
 import numpy as np
 from pxr import Sdf, Vt
 
+from pipeline.constants import ZERO_CELSIUS
+
 from pipeline.cache import Manifest
 
-KELVIN_AT_0C = 273.15
 
 # how a numpy array becomes a Vt array, per (USD value type, numpy dtype it is cast to)
 _SCALAR_TYPES = {"f": (Sdf.ValueTypeNames.FloatArray, np.float32, Vt.FloatArray),
@@ -70,7 +71,7 @@ def plan_primvars(names: tuple[str, ...], manifest: Manifest) -> list[PrimvarPla
         if name == "temperature_c":
             if "temperature" not in available:
                 raise PrimvarError("[export.usd].primvars: temperature_c needs the cache attribute 'temperature'")
-            offset = np.float32(KELVIN_AT_0C)
+            offset = np.float32(ZERO_CELSIUS)
             plans.append(PrimvarPlan(
                 name, "temperature", Sdf.ValueTypeNames.FloatArray, "°C",
                 "temperature in degrees Celsius (°C) = primvars:temperature (K) - 273.15",

@@ -25,7 +25,7 @@ import numpy as np
 from pipeline.cache import CacheReader
 from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.export import VdbSpec
-from pipeline.stages import RunFailure, StageUnavailable
+from pipeline.errors import RunFailure, StageUnavailable
 
 from .fluid import fluid_selection, frames_to_export, open_cache_of
 from .splat import SplatTooLarge, VoxelBlock, splat

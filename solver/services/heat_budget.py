@@ -155,7 +155,7 @@ class HeatBudget(Service):
         return self.max_step_k / rate, self.name
 
     # ------------------------------------------------------------ restart and reporting
-    def start(self) -> None:
+    def begin_run(self) -> None:
         self.init_enthalpy()
 
     def restore(self, meta: dict) -> None:

@@ -1,6 +1,6 @@
 """The term protocol: a `Part` (solver/parts.py) that a shot switches on with `[terms.<name>]`.
 
-A term class declares its parameter model (`Params`, taichi-free, in its package's params.py),
+A term class declares its parameter model (`Params`, taichi-free, in pipeline/shot/terms/),
 its phase, roles, fields, services and cache attributes, and implements only the hooks it uses.
 """
 

@@ -12,7 +12,7 @@ from pipeline.shot.render import RenderSpec
 
 SPACING = 0.004  # m
 RHO = 900.0  # kg/m^3, paraffin
-KELVIN = 273.15
+from pipeline.constants import ZERO_CELSIUS as KELVIN
 SIZE = (160, 120)
 OBJECTS = [{"name": "wax", "kind": "object", "material": "paraffin"},
            {"name": "slab", "kind": "collider", "material": None}]

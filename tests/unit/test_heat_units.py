@@ -4,50 +4,23 @@ conservation of a uniform temperature, the heat terms compile nothing unless sel
 import numpy as np
 import pytest
 
-from pipeline.shot import ShotError, load_shot
-
-BASE = """
-[shot]
-name = "h"
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.02, 0.02, 0.02]
-walls = "none"
-[[objects]]
-name = "cube"
-material = "paraffin"
-shape = { type = "box", min = [0.004, 0.004, 0.004], max = [0.016, 0.016, 0.016] }
-spacing = 0.002
-temperature_c = 40.0
-phase = "solid"
-[solver]
-gravity = [0.0, 0.0, 0.0]
-dt_max = 0.05
-[solver.wcsph]
-sound_speed = 1.0e-6
-"""
+from pipeline.shot import ShotError
 
 
-def _shot(tmp_path, extra: str):
-    p = tmp_path / "s.toml"
-    p.write_text(BASE + extra)
-    return load_shot(p)
-
-
-def test_radiation_needs_a_source(tmp_path):
+def test_radiation_needs_a_source(cube_shot):
     with pytest.raises(ShotError, match="heat_sources"):
-        _shot(tmp_path, "[terms.radiation]\n")
+        cube_shot("[terms.radiation]\n")
     with pytest.raises(ShotError):
-        _shot(tmp_path, "[[heat_sources]]\nname = 'a'\nposition = [0.0, 0.0, 0.0]\npower_w = -1.0\nradius = 0.01\n")
+        cube_shot("[[heat_sources]]\nname = 'a'\nposition = [0.0, 0.0, 0.0]\npower_w = -1.0\nradius = 0.01\n")
 
 
-def test_uniform_temperature_stays_uniform(tmp_path):
+def test_uniform_temperature_stays_uniform(cube_shot):
     from solver import runtime
     from solver.services.heat_budget import HeatBudget
     from solver.simulate import Simulation
 
     runtime.init("cpu")
-    sim = Simulation(_shot(tmp_path, "[terms.conduction]\n"), "cpu")
+    sim = Simulation(cube_shot("[terms.conduction]\n"), "cpu")
     e0 = sim.service(HeatBudget).energy()
     sim.advance_to(1.0, 1)
     t = sim.state.temperature.to_numpy()[: sim.state.n]
@@ -55,12 +28,12 @@ def test_uniform_temperature_stays_uniform(tmp_path):
     assert sim.service(HeatBudget).energy() == pytest.approx(e0, rel=1e-12)
 
 
-def test_compaction_keeps_order_and_ids(tmp_path):
+def test_compaction_keeps_order_and_ids(cube_shot):
     from solver import runtime
     from solver.simulate import Simulation
 
     runtime.init("cpu")
-    sim = Simulation(_shot(tmp_path, "[terms.phase_change]\n"), "cpu")
+    sim = Simulation(cube_shot("[terms.phase_change]\n"), "cpu")
     s = sim.state
     ids = s.id.to_numpy()[: s.n].copy()
     keep = np.ones(s.capacity, np.int32)
@@ -77,15 +50,12 @@ def test_compaction_keeps_order_and_ids(tmp_path):
     assert s.n_dynamic == n0 - 3 - s.n_boundary
 
 
-def test_evaporation_removes_and_accounts_mass(tmp_path):
+def test_evaporation_removes_and_accounts_mass(cube_shot):
     from solver import runtime
     from solver.simulate import Simulation
 
     runtime.init("cpu")
-    text = BASE.replace('temperature_c = 40.0\nphase = "solid"', 'temperature_c = 250.0\nphase = "liquid"')
-    p = tmp_path / "hot.toml"
-    p.write_text(text + "[terms.phase_change]\n")
-    sim = Simulation(load_shot(p), "cpu")
+    sim = Simulation(cube_shot("[terms.phase_change]\n", temperature_c=250.0, phase="liquid"), "cpu")
     mass = float(sim.state.mass.to_numpy()[: sim.state.n].sum())
     sim.advance_to(0.01, 1)
     st = sim.stats()["phase_change"]
@@ -93,13 +63,13 @@ def test_evaporation_removes_and_accounts_mass(tmp_path):
     assert st["removed_mass_kg"] == pytest.approx(mass, rel=1e-6)
 
 
-def test_latent_heat_delays_melting(tmp_path):
+def test_latent_heat_delays_melting(cube_shot):
     """A particle at T_m with L to absorb stays solid until m L has gone in, then turns liquid."""
     from solver import runtime
     from solver.simulate import Simulation
 
     runtime.init("cpu")
-    sim = Simulation(_shot(tmp_path, "[terms.phase_change]\n"), "cpu")
+    sim = Simulation(cube_shot("[terms.phase_change]\n"), "cpu")
     n = sim.state.n_dynamic
     sim.set_temperature(np.full(n, 328.15, np.float32))  # exactly T_m, solid: h = 0
     h = sim.state.enthalpy.to_numpy()

@@ -55,6 +55,7 @@ def test_deterministic(uninterrupted, tmp_path):
     frames_equal(uninterrupted / "cache", tmp_path / "cache", range(1001, 1007))
 
 
+@pytest.mark.slow
 def test_resume_equals_uninterrupted(uninterrupted, tmp_path):
     assert run(tmp_path, "--frames", "1001:1003") == 0
     assert CacheReader(tmp_path / "cache").frames() == [1001, 1002, 1003]
@@ -142,6 +143,7 @@ def run_shot(shot, out, *extra):
     return main(["run", str(shot), "--out", str(out), "--stages", "simulate", "--arch", "cpu", *extra])
 
 
+@pytest.mark.slow
 def test_dfsph_resume_equals_uninterrupted(dfsph_shot, tmp_path):
     """DFSPH warm-starts each solve from the last substep's κ totals: the frame carries them (and
     the step controller's state), so a resumed run is bit-identical to an uninterrupted one."""

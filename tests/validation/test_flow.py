@@ -1,4 +1,4 @@
-"""Flow validation (VALIDATION.md), quick variants, through the shot -> solver path."""
+"""Flow validation (docs/validation.md), quick variants, through the shot -> solver path."""
 
 import pytest
 

@@ -1,4 +1,4 @@
-"""Heat validation through the shot path (VALIDATION.md, Heat): quick variants of the
+"""Heat validation through the shot path (docs/validation.md, heat): quick variants of the
 `tallow validate` cases, plus the reference formulas themselves."""
 
 import math
@@ -16,7 +16,7 @@ def _taichi():
 
 
 def test_reference_formulas():
-    for st, lam in vh.STEFAN_TABLE:  # the λ table of VALIDATION.md
+    for st, lam in vh.STEFAN_TABLE:  # the λ table of docs/validation.md
         assert vh.stefan_lambda(st) == pytest.approx(lam, abs=1e-4)
     # the paraffin example: St = 0.31, λ = 0.377, s(60 s) = 1.78 mm, s(600 s) = 5.64 mm
     alpha = 0.21 / (900 * 2500)

@@ -1,4 +1,4 @@
-"""Issue 5: stable at any viscosity. The quick variants of the `tallow validate` cases
+"""Stable at any viscosity. The quick variants of the `tallow validate` cases
 (hydrostatic_dfsph, poiseuille_implicit, cantilever, viscosity_sweep) and the pieces under them."""
 
 import math
@@ -29,7 +29,7 @@ def test_cases_registered():
 def test_hydrostatic_dfsph(cpu):
     r = CASES["hydrostatic_dfsph"](True, cpu)
     assert r.details["leaked_particles"] == 0
-    assert r.error <= 0.001, r.details  # VALIDATION.md: incompressible schemes about 0.1 %
+    assert r.error <= 0.001, r.details  # docs/validation.md: incompressible schemes about 0.1 %
     assert r.passed
     assert r.details["density_iterations_per_step"] >= 2
 
@@ -122,7 +122,7 @@ def test_quadratic_gradient_weights_exact_for_quadratic_fields():
 
 
 def test_implicit_viscosity_leaves_uniform_motion_alone(cpu, tmp_path):
-    """VALIDATION.md: a uniform velocity feels no viscous force, however stiff (μ = 1e5, dt ≫ limit)."""
+    """A uniform velocity feels no viscous force, however stiff (μ = 1e5, dt ≫ limit)."""
     from pipeline.shot import load_shot
     from solver.simulate import Simulation
 
@@ -157,7 +157,7 @@ method = "implicit"
     v = sim.state.velocity.to_numpy()[sim.state.n_boundary: sim.state.n]
     assert np.allclose(v, [0.3, -0.1, 0.2], atol=1e-4)
     visc = next(t for t in sim.terms if t.name == "viscosity")
-    assert visc.stats["solves"] == sim.substeps and visc.stats["unconverged"] == 0
+    assert visc.cg_stats["solves"] == sim.substeps and visc.cg_stats["unconverged"] == 0
 
 
 def test_auto_viscosity_is_explicit_when_the_step_allows(cpu):

@@ -6,8 +6,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from pipeline.shot.base import Spec
-from pipeline.shot.shapes import BoxShape
+from ..base import Spec
+from ..shapes import BoxShape
 
 
 class ElasticityParams(Spec):

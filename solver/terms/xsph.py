@@ -10,10 +10,10 @@ liquid neighbours only (a static wall's zero velocity would act as a no-slip dra
 
 import taichi as ti
 
-from ...parts import Phase, Role
-from ...state import LIQUID
-from ..base import Term
-from .params import XsphParams
+from ..parts import Phase, Role
+from ..state import LIQUID
+from .base import Term
+from pipeline.shot.terms.xsph import XsphParams
 
 
 @ti.data_oriented

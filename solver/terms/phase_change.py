@@ -19,11 +19,11 @@ particles), and removes evaporated particles.
 
 import taichi as ti
 
-from ...parts import Phase, Role
-from ...services.heat_budget import HeatBudget
-from ...state import LIQUID, SOLID
-from ..base import Term
-from .params import PhaseChangeParams
+from ..parts import Phase, Role
+from ..services.heat_budget import HeatBudget
+from ..state import LIQUID, SOLID
+from .base import Term
+from pipeline.shot.terms.phase_change import PhaseChangeParams
 
 
 @ti.data_oriented

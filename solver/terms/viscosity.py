@@ -20,11 +20,11 @@ Stable step: dt ≤ f ρ h² / μ (explicit diffusion limit).
 import numpy as np
 import taichi as ti
 
-from ...parts import Phase
-from ...services.object_tables import ObjectTables
-from ...state import LIQUID
-from ..base import Term
-from .params import ViscosityParams
+from ..parts import Phase
+from ..services.object_tables import ObjectTables
+from ..state import LIQUID
+from .base import Term
+from pipeline.shot.terms.viscosity import ViscosityParams
 
 
 @ti.data_oriented
@@ -113,11 +113,11 @@ class ExplicitViscosity(Term):
 
 class Viscosity(ExplicitViscosity):
     """The shot's viscosity term: explicit (a force in the scheme's force pass) or implicit/auto
-    (a CG solve after the velocity update, viscosity/implicit.py)."""
+    (a CG solve after the velocity update, implicit_viscosity.py)."""
 
     def __new__(cls, params, ctx):
         if params.method == "explicit":
             return ExplicitViscosity(params, ctx)
-        from .implicit import ImplicitViscosity
+        from .implicit_viscosity import ImplicitViscosity
 
         return ImplicitViscosity(params, ctx)

@@ -24,10 +24,10 @@ import math
 import numpy as np
 import taichi as ti
 
-from ...parts import Phase, Role
-from ...services.heat_budget import HeatBudget
-from ..base import Term
-from .params import ConductionParams
+from ..parts import Phase, Role
+from ..services.heat_budget import HeatBudget
+from .base import Term
+from pipeline.shot.terms.conduction import ConductionParams
 
 
 def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
@@ -41,7 +41,7 @@ def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
 
 def lattice_laplacian_factor(kernel: str, support_factor: float, eta: float) -> float:
     """(1/2) Σ_j V_j 2 (0 − x_j²) (r_j·∇W)/(r_j² + η² h²) on a unit cubic lattice: 1 if exact."""
-    from ...seeding import kernel_w
+    from ..seeding import kernel_w
 
     h = support_factor
     n = math.ceil(h) + 1

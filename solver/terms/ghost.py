@@ -22,11 +22,11 @@ pressure of solid particles, ghost_velocity, nearest_liquid.
 import numpy as np
 import taichi as ti
 
-from ...parts import Phase
-from ...services.object_tables import ObjectTables
-from ...state import LIQUID
-from ..base import Term
-from .params import GhostParams
+from ..parts import Phase
+from ..services.object_tables import ObjectTables
+from ..state import LIQUID
+from .base import Term
+from pipeline.shot.terms.ghost import GhostParams
 
 NO_LIQUID = (1 << 62)
 KEY_BITS = 32

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from pydantic import Field
 
-from pipeline.shot.base import Spec
+from ..base import Spec
 
 
 class ConductionParams(Spec):

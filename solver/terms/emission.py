@@ -16,11 +16,11 @@ import taichi as ti
 
 from pipeline.constants import STEFAN_BOLTZMANN, ZERO_CELSIUS
 
-from ...parts import Phase, Role
-from ...services.heat_budget import HeatBudget
-from ...services.surface import SurfaceField
-from ..base import Term
-from .params import EmissionParams
+from ..parts import Phase, Role
+from ..services.heat_budget import HeatBudget
+from ..services.surface import SurfaceField
+from .base import Term
+from pipeline.shot.terms.emission import EmissionParams
 
 
 @ti.data_oriented

@@ -35,11 +35,11 @@ import taichi as ti
 
 from pipeline.constants import ZERO_CELSIUS
 
-from ...contact import contact
-from ...parts import Phase
-from ...state import BOUNDARY, LIQUID, SOLID
-from ..base import Term
-from .params import ElasticityParams
+from ..contact import contact
+from ..parts import Phase
+from ..state import BOUNDARY, LIQUID, SOLID
+from .base import Term
+from pipeline.shot.terms.elasticity import ElasticityParams
 
 MAX_REST_NEIGHBOURS = 64
 
@@ -279,7 +279,7 @@ def quadratic_gradient_weights(x, nbr, cnt, h, kernel: str, ridge: float = 1e-4)
     least squares over the rest neighbours, weights W(|X_ij|, h); a small ridge on the curvature
     terms keeps corners, with fewer than nine neighbours, well posed). Returns (g, g_rev) with
     g_rev[i, n] = g_ji for j = nbr[i, n]."""
-    from ...seeding import kernel_w
+    from ..seeding import kernel_w
 
     n, K = nbr.shape
     valid = np.arange(K)[None, :] < cnt[:, None]

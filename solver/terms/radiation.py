@@ -20,12 +20,12 @@ import math
 import numpy as np
 import taichi as ti
 
-from ...parts import Phase, Role
-from ...services.heat_budget import HeatBudget
-from ...services.surface import SurfaceField
-from ...visibility import CubeDepthMap
-from ..base import Term
-from .params import RadiationParams
+from ..parts import Phase, Role
+from ..services.heat_budget import HeatBudget
+from ..services.surface import SurfaceField
+from ..visibility import CubeDepthMap
+from .base import Term
+from pipeline.shot.terms.radiation import RadiationParams
 
 
 @ti.func

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from pipeline.shot.base import PositiveFloat, Spec
+from ..base import PositiveFloat, Spec
 
 
 class ViscosityParams(Spec):

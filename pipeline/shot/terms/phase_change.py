@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pipeline.shot.base import Spec
+from ..base import Spec
 
 
 class PhaseChangeParams(Spec):

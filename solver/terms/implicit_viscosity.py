@@ -21,7 +21,7 @@ eq. 16), else the solid's velocity with Morris et al.'s no-slip extrapolation fa
 
 CG starts from v*; its first residual is Δt m_i a_i(v*), the explicit viscous force. It stops at
 |r| ≤ tolerance · |m v*| (plus an absolute floor) or max_iterations (then the run goes on with
-the last iterate and the shortfall is counted in `stats`).
+the last iterate and the shortfall is counted in `cg_stats`).
 
 method = "auto": a substep whose Δt is within the explicit diffusion limit (viscous_factor ρ h²/μ)
 takes one forward-Euler step of the same operator instead of the CG solve. No dt limit either way.
@@ -34,9 +34,9 @@ import math
 import numpy as np
 import taichi as ti
 
-from ...state import LIQUID
-from ..base import Term
-from .term import ExplicitViscosity
+from ..state import LIQUID
+from .base import Term
+from .viscosity import ExplicitViscosity
 
 
 @ti.data_oriented
@@ -58,7 +58,7 @@ class ImplicitViscosity(ExplicitViscosity):
         self.ap = ti.Vector.field(3, ti.f32, cap)
         self.pre = ti.Matrix.field(3, 3, ti.f32, cap)
         self.sums = ti.field(ti.f64, 4)
-        self.stats = {"solves": 0, "explicit_steps": 0, "iterations": 0, "max_iterations": 0,
+        self.cg_stats = {"solves": 0, "explicit_steps": 0, "iterations": 0, "max_iterations": 0,
                       "unconverged": 0, "last_residual": 0.0}
 
     # ------------------------------------------------------------ the operator
@@ -195,7 +195,7 @@ class ImplicitViscosity(ExplicitViscosity):
     def after_velocity(self, dt: float):
         if self.auto and dt <= self.explicit_limit():
             self.start(dt, True)
-            self.stats["explicit_steps"] += 1
+            self.cg_stats["explicit_steps"] += 1
             return
         scale2 = float(self.start(dt, False))
         rr = float(self.residual_norm())
@@ -212,7 +212,7 @@ class ImplicitViscosity(ExplicitViscosity):
             beta = rz_new / rz if rz > 0 else 0.0
             rz = rz_new
             it += 1
-        st = self.stats
+        st = self.cg_stats
         st["solves"] += 1
         st["iterations"] += it
         st["max_iterations"] = max(st["max_iterations"], it)

@@ -1,0 +1,40 @@
+"""Every physics term by name: the one list of them. A shot switches a term on with its
+`[terms.<name>]` table; none of them is a valid choice too (an empty `[terms]` runs the pressure
+scheme and gravity only).
+
+Each entry is the term's parameter model (its module here: what the shot file may say, no
+solver and no Taichi, so that render and export can read shots) and where its implementation
+lives (`solver/terms/`, imported only when a simulation is assembled; the order of the hooks
+and the term's roles come from that class: `phase`, `roles`; within one phase, terms run in the
+order listed here).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from .conduction import ConductionParams
+from .elasticity import ElasticityParams
+from .emission import EmissionParams
+from .ghost import GhostParams
+from .phase_change import PhaseChangeParams
+from .radiation import RadiationParams
+from .viscosity import ViscosityParams
+from .xsph import XsphParams
+
+
+class TermEntry(NamedTuple):
+    params: type  # the pydantic model of [terms.<name>]
+    implementation: str  # "module:Class" under solver.terms
+
+
+TERMS: dict[str, TermEntry] = {
+    "radiation": TermEntry(RadiationParams, "radiation:Radiation"),  # seed eq. 19, cube depth maps
+    "emission": TermEntry(EmissionParams, "emission:Emission"),  # seed eqs. 20-21
+    "conduction": TermEntry(ConductionParams, "conduction:Conduction"),  # seed eqs. 22-25, Cleary & Monaghan
+    "phase_change": TermEntry(PhaseChangeParams, "phase_change:PhaseChange"),  # enthalpy, seed fig. 10
+    "elasticity": TermEntry(ElasticityParams, "elasticity:Elasticity"),  # corotated linear SPH
+    "ghost": TermEntry(GhostParams, "ghost:GhostSph"),  # seed section 3.2.2, Schechter & Bridson 2012
+    "viscosity": TermEntry(ViscosityParams, "viscosity:Viscosity"),  # seed eqs. 9/29; Weiler et al. 2018
+    "xsph": TermEntry(XsphParams, "xsph:Xsph"),  # seed eq. 14
+}
