@@ -6,12 +6,13 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb
 
-.PHONY: help setup system venv demo test test-fast lint bench clean
+.PHONY: help setup system venv demo test test-fast lint format bench clean
 
 help:
 	@echo "make demo   - set up (first time) and run the default shot end to end -> out/<shot>/"
 	@echo "make test   - set up (first time) and run the whole test suite"
-	@echo "make lint   - import contracts"
+	@echo "make lint   - ruff check, ruff format --check, import contracts"
+	@echo "make format - ruff format and the safe ruff fixes"
 	@echo "make test-fast - unit and architecture tests (under 3 minutes)"
 	@echo "make bench  - solver benchmark (tables + plots in out/bench/)"
 	@echo "make setup  - system packages (when root on Debian) + virtual environment"
@@ -45,7 +46,13 @@ test-fast: setup
 	$(PY) -m pytest -q -m "not slow" tests/unit tests/test_architecture.py
 
 lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/lint-imports
+
+format: setup
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
 
 bench: setup
 	$(VENV)/bin/tallow bench solver

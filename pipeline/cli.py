@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 
 from .cache import CacheError, CacheReader
-from .shot import ShotError, load_shot
 from .errors import BadInput, RunFailure, StageUnavailable
+from .shot import ShotError, load_shot
 from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunOptions, log, run_stages, setup_run_log
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tallow",
         description="tallow: melting shots from shot file to caches, renders and USD/VDB.",
-        epilog="Exit status: 0 success, 2 bad input, 1 failure during the run.")
+        epilog="Exit status: 0 success, 2 bad input, 1 failure during the run.",
+    )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     c = sub.add_parser("check", help="validate shot files only (writes nothing)")
@@ -48,16 +49,26 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a shot: simulate, render, export (stages selectable)")
     r.add_argument("shot", type=Path, metavar="SHOT")
     r.add_argument("--out", type=Path, help="run folder (default out/<shot name>/)")
-    r.add_argument("--frames", type=_frames, metavar="A:B",
-                   help="frames to produce (default: the shot's range); the simulation starts at the shot's first frame")
-    r.add_argument("--stages", type=_stages, default=list(DEFAULT_STAGES),
-                   help=f"comma list of {','.join(STAGES)} (default: all the shot enables)")
+    r.add_argument(
+        "--frames",
+        type=_frames,
+        metavar="A:B",
+        help="frames to produce (default: the shot's range); the simulation starts at the shot's first frame",
+    )
+    r.add_argument(
+        "--stages",
+        type=_stages,
+        default=list(DEFAULT_STAGES),
+        help=f"comma list of {','.join(STAGES)} (default: all the shot enables)",
+    )
     r.add_argument("--resume", action="store_true", help="continue the cache from its last complete frame")
     r.add_argument("--overwrite", action="store_true", help="replace a cache of a different shot version")
     r.add_argument("--arch", choices=["auto", "cpu", "gpu"], help="Taichi arch (default: the shot's, else auto)")
 
-    for name, stages, helptext in (("render", "render", "render an existing cache to frames"),
-                                   ("export", "usd,vdb", "export an existing cache to USD and VDB")):
+    for name, stages, helptext in (
+        ("render", "render", "render an existing cache to frames"),
+        ("export", "usd,vdb", "export an existing cache to USD and VDB"),
+    ):
         e = sub.add_parser(name, help=helptext)
         e.add_argument("shot", type=Path, metavar="SHOT")
         e.add_argument("--out", type=Path, help="run folder (default out/<shot name>/)")
@@ -78,8 +89,11 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
     b.add_argument("what", choices=["solver", "render", "export"], help="which benchmark")
     b.add_argument("--particles", type=int, default=100_000, help="render/export: particle count")
-    b.add_argument("--sizes", default="28k,28k-ghost,101k,28k-dfsph,101k-dfsph",
-                   help="dam-break runs: 28k, 28k-ghost, 101k (WCSPH), 28k-dfsph, 101k-dfsph")
+    b.add_argument(
+        "--sizes",
+        default="28k,28k-ghost,101k,28k-dfsph,101k-dfsph",
+        help="dam-break runs: 28k, 28k-ghost, 101k (WCSPH), 28k-dfsph, 101k-dfsph",
+    )
     b.add_argument("--peer", choices=["none", "splishsplash"], default="none")
     b.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="auto")
     b.add_argument("--out", type=Path, default=Path("out/bench"))
@@ -90,8 +104,15 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     try:
-        return {"check": cmd_check, "run": cmd_run, "render": cmd_run, "export": cmd_run,
-                "info": cmd_info, "validate": cmd_validate, "bench": cmd_bench}[args.command](args)
+        return {
+            "check": cmd_check,
+            "run": cmd_run,
+            "render": cmd_run,
+            "export": cmd_run,
+            "info": cmd_info,
+            "validate": cmd_validate,
+            "bench": cmd_bench,
+        }[args.command](args)
     except (ShotError, BadInput, CacheError) as exc:
         print(f"tallow: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -108,8 +129,10 @@ def cmd_check(args) -> int:
     for path in args.shots:
         try:
             shot = load_shot(path)
-            print(f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
-                  f"terms: {', '.join(shot.spec.terms.enabled()) or 'none'})")
+            print(
+                f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
+                f"terms: {', '.join(shot.spec.terms.enabled()) or 'none'})"
+            )
         except ShotError as exc:
             status = EXIT_BAD_INPUT
             for problem in exc.problems:
@@ -127,16 +150,26 @@ def cmd_run(args) -> int:
     stages = [s for s in STAGES if s in args.stages]  # canonical order
     for name in stages:  # fail before writing anything if a stage is missing
         from .stages import stage_function
+
         stage_function(name)
     if "simulate" not in stages and not (dirs.cache / "manifest.json").exists():
         raise BadInput(f"{dirs.cache}: no cache to read; run the simulate stage first")
-    options = RunOptions(frames=frames, resume=getattr(args, "resume", False),
-                         overwrite=getattr(args, "overwrite", False),
-                         arch=getattr(args, "arch", None) or shot.spec.shot.arch,
-                         progress=_progress_printer())
+    options = RunOptions(
+        frames=frames,
+        resume=getattr(args, "resume", False),
+        overwrite=getattr(args, "overwrite", False),
+        arch=getattr(args, "arch", None) or shot.spec.shot.arch,
+        progress=_progress_printer(),
+    )
     logfile = setup_run_log(dirs, shot.name)
-    log.info("shot %s (%s), hash %s, stages %s, frames %d-%d", shot.name, shot.path, shot.hash[:12],
-             ",".join(stages), *frames)
+    log.info(
+        "shot %s (%s), hash %s, stages %s, frames %d-%d",
+        shot.name,
+        shot.path,
+        shot.hash[:12],
+        ",".join(stages),
+        *frames,
+    )
     try:
         results = run_stages(shot, dirs, stages, options)
     finally:
@@ -160,11 +193,19 @@ def cmd_info(args) -> int:
     reader = CacheReader(args.cache)
     m = reader.manifest
     frames = reader.frames()
-    info = {"folder": str(args.cache), "shot": m.shot_name, "hash": m.shot_hash[:12], "status": m.status,
-            "code_version": m.code_version, "fps": m.fps, "frame_range": [m.frame_start, m.frame_end],
-            "frames_on_disk": len(frames), "last_complete_frame": reader.last_complete_frame(),
-            "attributes": [f"{a.name} {a.dtype}{list(a.shape) or ''} [{a.unit}]" for a in m.attributes],
-            "stats": m.stats}
+    info = {
+        "folder": str(args.cache),
+        "shot": m.shot_name,
+        "hash": m.shot_hash[:12],
+        "status": m.status,
+        "code_version": m.code_version,
+        "fps": m.fps,
+        "frame_range": [m.frame_start, m.frame_end],
+        "frames_on_disk": len(frames),
+        "last_complete_frame": reader.last_complete_frame(),
+        "attributes": [f"{a.name} {a.dtype}{list(a.shape) or ''} [{a.unit}]" for a in m.attributes],
+        "stats": m.stats,
+    }
     if frames:
         with reader.frame(frames[-1]) as f:
             info["particles_last_frame"] = f.count

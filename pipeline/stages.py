@@ -97,8 +97,12 @@ def run_stages(shot: LoadedShot, dirs: RunDirs, stages: list[str], options: RunO
         log.info("stage %s: start", name)
         results[name] = func(shot, dirs, options) or {}
         results[name]["wall_s"] = round(time.perf_counter() - t0, 3)
-        log.info("stage %s: done in %.1f s %s", name, results[name]["wall_s"],
-                 {k: v for k, v in results[name].items() if k != "wall_s"})
+        log.info(
+            "stage %s: done in %.1f s %s",
+            name,
+            results[name]["wall_s"],
+            {k: v for k, v in results[name].items() if k != "wall_s"},
+        )
     return results
 
 

@@ -28,7 +28,6 @@ def yu_turk_ellipsoids(positions: np.ndarray, radii: np.ndarray, h: np.ndarray, 
     n = len(x)
     search = spec.neighbour_radius * np.broadcast_to(np.asarray(h, "f8"), (n,))
     pairs = neighbour_pairs(x, search)
-    d = pairs.offset  # x_j - x_i: sums of small offsets keep float64 exact where positions would not
     w = 1.0 - (pairs.dist / search[pairs.i]) ** 3
     wsum = 1.0 + pairs.sum(w)  # the particle itself: weight 1, offset 0
     mean = pairs.weighted_sum(w, (0,), (1,), (2,)) / wsum[:, None]  # x_w - x_i

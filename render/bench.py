@@ -35,28 +35,48 @@ GOAL_S = 0.5
 def bench_arrays(count: int, seed: int = 0) -> dict[str, np.ndarray]:
     """`count` particles at 4 mm spacing filling a slumped dome (half as high as wide), jittered."""
     s = 0.004
-    radius = np.cbrt(count * s ** 3 / (np.pi / 3)) * 1.02  # dome volume (2/3 pi R^3) x 1/2 height
+    radius = np.cbrt(count * s**3 / (np.pi / 3)) * 1.02  # dome volume (2/3 pi R^3) x 1/2 height
     ticks = np.arange(-radius, radius + s, s)
     g = np.stack(np.meshgrid(ticks, np.arange(s / 2, radius / 2 + s, s), ticks, indexing="ij"), -1).reshape(-1, 3)
-    inside = (g[:, 0] ** 2 + (2 * g[:, 1]) ** 2 + g[:, 2] ** 2) <= radius ** 2
+    inside = (g[:, 0] ** 2 + (2 * g[:, 1]) ** 2 + g[:, 2] ** 2) <= radius**2
     x = g[inside][:count]
     x = x + np.random.default_rng(seed).normal(0, 0.06 * s, x.shape)
     n = len(x)
     temp_c = np.where(x[:, 0] > 0, 80.0, 30.0)  # warm side liquid, cold side solid
-    return {"position": x.astype("f4"), "velocity": np.tile(np.array([0.0, -0.03, 0.0], "f4"), (n, 1)),
-            "mass": np.full(n, 900 * s ** 3, "f4"), "radius": np.full(n, s / 2, "f4"), "h": np.full(n, 2 * s, "f4"),
-            "density": np.full(n, 900.0, "f4"), "temperature": (temp_c + ZERO_CELSIUS).astype("f4"),
-            "phase": np.where(temp_c > 55, 1, 0).astype("u1"), "object": np.zeros(n, "i2")}
+    return {
+        "position": x.astype("f4"),
+        "velocity": np.tile(np.array([0.0, -0.03, 0.0], "f4"), (n, 1)),
+        "mass": np.full(n, 900 * s**3, "f4"),
+        "radius": np.full(n, s / 2, "f4"),
+        "h": np.full(n, 2 * s, "f4"),
+        "density": np.full(n, 900.0, "f4"),
+        "temperature": (temp_c + ZERO_CELSIUS).astype("f4"),
+        "phase": np.where(temp_c > 55, 1, 0).astype("u1"),
+        "object": np.zeros(n, "i2"),
+    }
 
 
 def bench_spec(shape: str, extent: float) -> RenderSpec:
-    return RenderSpec.model_validate({
-        "resolution": RESOLUTION, "splats": {"shape": shape}, "colliders": {"mode": "mesh"},
-        "camera": {"position": (0.0, 1.2 * extent, 2.6 * extent), "look_at": (0.0, 0.1 * extent, 0.0),
-                   "fov_deg": 40.0},
-        "lights": ({"name": "flame", "position": (0.3 * extent, 0.6 * extent, -1.4 * extent), "intensity": 0.05,
-                    "flame": True},),
-    })
+    return RenderSpec.model_validate(
+        {
+            "resolution": RESOLUTION,
+            "splats": {"shape": shape},
+            "colliders": {"mode": "mesh"},
+            "camera": {
+                "position": (0.0, 1.2 * extent, 2.6 * extent),
+                "look_at": (0.0, 0.1 * extent, 0.0),
+                "fov_deg": 40.0,
+            },
+            "lights": (
+                {
+                    "name": "flame",
+                    "position": (0.3 * extent, 0.6 * extent, -1.4 * extent),
+                    "intensity": 0.05,
+                    "flame": True,
+                },
+            ),
+        }
+    )
 
 
 def run_shape(gl, arrays, shape: str, meshes, frames: int, out: Path) -> dict:
@@ -89,14 +109,21 @@ def run_cli(args) -> int:
     gl = create_context()
     arrays = bench_arrays(args.particles)
     extent = float(np.abs(arrays["position"][:, [0, 2]]).max())
-    plate = shape_mesh(BoxShape(type="box", min=(-1.5 * extent, -0.01, -1.5 * extent),
-                                max=(1.5 * extent, 0.0, 1.5 * extent)), "plate")
+    plate = shape_mesh(
+        BoxShape(type="box", min=(-1.5 * extent, -0.01, -1.5 * extent), max=(1.5 * extent, 0.0, 1.5 * extent)), "plate"
+    )
     shapes = [s for s in SHAPES if s in os.environ.get("TALLOW_BENCH_SHAPES", ",".join(SHAPES)).split(",")]
     results = {shape: run_shape(gl, arrays, shape, [plate], FRAMES, out) for shape in shapes}
     columns = ["pre_render", *PASS_ORDER, "readback", "frame"]
-    report = {"particles": len(arrays["position"]), "resolution": list(RESOLUTION), "gl": gl.describe(),
-              "cpu_count": os.cpu_count(), "frames_timed": FRAMES, "goal_s": GOAL_S,
-              "seconds": results}
+    report = {
+        "particles": len(arrays["position"]),
+        "resolution": list(RESOLUTION),
+        "gl": gl.describe(),
+        "cpu_count": os.cpu_count(),
+        "frames_timed": FRAMES,
+        "goal_s": GOAL_S,
+        "seconds": results,
+    }
     (out / "render_bench.json").write_text(json.dumps(report, indent=2))
     print_table(report, columns)
     plot(report, columns, out / "render_bench.png")
@@ -109,9 +136,11 @@ def print_table(report: dict, columns: list[str]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"render: {report['particles']} particles at {report['resolution'][0]}x"
-                        f"{report['resolution'][1]}, median of {report['frames_timed']} frames, ms "
-                        f"({report['gl']}, {report['cpu_count']} CPUs)")
+    table = Table(
+        title=f"render: {report['particles']} particles at {report['resolution'][0]}x"
+        f"{report['resolution'][1]}, median of {report['frames_timed']} frames, ms "
+        f"({report['gl']}, {report['cpu_count']} CPUs)"
+    )
     table.add_column("pass")
     for shape in report["seconds"]:
         table.add_column(shape, justify="right")
@@ -139,8 +168,10 @@ def plot(report: dict, columns: list[str], path: Path) -> None:
         bottom += vals
     ax.axhline(report["goal_s"], color="k", ls="--", lw=1, label=f"goal {report['goal_s']} s")
     ax.set_ylabel("seconds per frame")
-    ax.set_title(f"render passes, {report['particles']} particles, {report['resolution'][0]}x"
-                 f"{report['resolution'][1]}, {report['gl'].split('|')[0].strip()}")
+    ax.set_title(
+        f"render passes, {report['particles']} particles, {report['resolution'][0]}x"
+        f"{report['resolution'][1]}, {report['gl'].split('|')[0].strip()}"
+    )
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -49,9 +49,11 @@ def shape_mesh(shape, name: str = "", asset_path=None) -> TriangleMesh:
         centre, smooth = np.array(shape.center), True
     elif shape.type == "cylinder":
         mesh = trimesh.creation.cylinder(radius=shape.radius, height=shape.height, sections=CYLINDER_SECTIONS)
-        to_axis = {"x": trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]),
-                   "y": trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]),
-                   "z": np.eye(4)}[shape.axis]  # trimesh cylinders run along z
+        to_axis = {
+            "x": trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]),
+            "y": trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]),
+            "z": np.eye(4),
+        }[shape.axis]  # trimesh cylinders run along z
         mesh.apply_transform(to_axis)
         centre, smooth = np.array(shape.center), False
     elif shape.type == "mesh":

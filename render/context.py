@@ -8,7 +8,7 @@ import ctypes.util
 import logging
 import os
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 
 import moderngl
@@ -41,8 +41,9 @@ class GL:
 
     def program(self, vertex: str, fragment: str, defines: dict[str, str] | None = None) -> moderngl.Program:
         """A program from shader files in render/shaders, with `#include` and `#define`s resolved."""
-        return self.ctx.program(vertex_shader=shader_source(vertex, defines),
-                                fragment_shader=shader_source(fragment, defines))
+        return self.ctx.program(
+            vertex_shader=shader_source(vertex, defines), fragment_shader=shader_source(fragment, defines)
+        )
 
     def release(self) -> None:
         self.ctx.release()
@@ -64,13 +65,23 @@ def create_context(backends: tuple[str, ...] | None = None) -> GL:
         gl = GL(ctx, backend)
         log.info("render GL context: %s", gl.describe())
         return gl
-    raise GLUnavailable("no headless OpenGL context: " + "; ".join(errors)
-                        + " (install Mesa: libegl1 libegl-mesa0 libgl1-mesa-dri, or libosmesa6)")
+    raise GLUnavailable(
+        "no headless OpenGL context: "
+        + "; ".join(errors)
+        + " (install Mesa: libegl1 libegl-mesa0 libgl1-mesa-dri, or libosmesa6)"
+    )
 
 
 # OSMesa enums (GL/osmesa.h)
-_OSMESA = {"FORMAT": 0x22, "RGBA": 0x1908, "DEPTH_BITS": 0x30, "PROFILE": 0x33, "CORE_PROFILE": 0x34,
-           "MAJOR": 0x36, "MINOR": 0x37}
+_OSMESA = {
+    "FORMAT": 0x22,
+    "RGBA": 0x1908,
+    "DEPTH_BITS": 0x30,
+    "PROFILE": 0x33,
+    "CORE_PROFILE": 0x34,
+    "MAJOR": 0x36,
+    "MINOR": 0x37,
+}
 _GL_UNSIGNED_BYTE = 0x1401
 
 
@@ -103,8 +114,19 @@ def _osmesa_context() -> moderngl.Context:
     lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
     lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
     o = _OSMESA
-    attribs = (ctypes.c_int * 11)(o["FORMAT"], o["RGBA"], o["DEPTH_BITS"], 24, o["PROFILE"], o["CORE_PROFILE"],
-                                  o["MAJOR"], GL_VERSION // 100, o["MINOR"], GL_VERSION // 10 % 10, 0)
+    attribs = (ctypes.c_int * 11)(
+        o["FORMAT"],
+        o["RGBA"],
+        o["DEPTH_BITS"],
+        24,
+        o["PROFILE"],
+        o["CORE_PROFILE"],
+        o["MAJOR"],
+        GL_VERSION // 100,
+        o["MINOR"],
+        GL_VERSION // 10 % 10,
+        0,
+    )
     handle = lib.OSMesaCreateContextAttribs(attribs, None)
     if not handle:
         raise RuntimeError("OSMesaCreateContextAttribs failed")
@@ -117,7 +139,7 @@ def _osmesa_context() -> moderngl.Context:
     return ctx
 
 
-@lru_cache(maxsize=None)
+@cache
 def _shader_file(name: str) -> str:
     return resources.files("render").joinpath("shaders", name).read_text()
 

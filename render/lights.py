@@ -54,10 +54,19 @@ def scene_lights(spec, heat_sources=()) -> LightRig:
     """
     k = spec.key_light
     d = np.asarray(k.direction, float)
-    key = KeyLight(d / np.linalg.norm(d), np.asarray(k.color) * k.intensity, k.shadow, k.shadow_resolution,
-                   k.shadow_bias, k.shadow_normal_offset, k.shadow_strength)
-    points = [PointLight(p.name, np.asarray(p.position, float), np.asarray(p.color) * p.intensity, p.translucent,
-                         p.flame) for p in spec.lights]
+    key = KeyLight(
+        d / np.linalg.norm(d),
+        np.asarray(k.color) * k.intensity,
+        k.shadow,
+        k.shadow_resolution,
+        k.shadow_bias,
+        k.shadow_normal_offset,
+        k.shadow_strength,
+    )
+    points = [
+        PointLight(p.name, np.asarray(p.position, float), np.asarray(p.color) * p.intensity, p.translucent, p.flame)
+        for p in spec.lights
+    ]
     flame_defaults = {"light_color": (1.0, 0.72, 0.38), "light_intensity": 0.003}
     for i, src in enumerate(heat_sources):
         color = getattr(src, "light_color", flame_defaults["light_color"])
@@ -65,6 +74,7 @@ def scene_lights(spec, heat_sources=()) -> LightRig:
         name = getattr(src, "name", f"heat_source_{i}")
         points.append(PointLight(name, np.asarray(src.position, float), np.asarray(color) * intensity, True, True))
     if len(points) > MAX_POINT_LIGHTS:
-        raise ValueError(f"{len(points)} point lights (render lights + heat sources); the shading pass has "
-                         f"{MAX_POINT_LIGHTS} slots")
+        raise ValueError(
+            f"{len(points)} point lights (render lights + heat sources); the shading pass has {MAX_POINT_LIGHTS} slots"
+        )
     return LightRig(key, tuple(points))

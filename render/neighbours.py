@@ -32,7 +32,6 @@ class NeighbourPairs:
         out = [np.bincount(self.i, weights=v, minlength=self.n) for v in values]
         return out[0] if len(out) == 1 else np.stack(out, axis=1)
 
-
     def weighted_sum(self, w: np.ndarray, *axes: tuple[int, ...]) -> np.ndarray:
         """(n, len(axes)): per particle, sum_j w_ij prod_{a in axes[k]} offset_ij[a], for each k.
         One scratch array serves every column: fresh large temporaries cost page faults that

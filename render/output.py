@@ -41,9 +41,11 @@ def write_exr(path: Path, aovs: dict[str, np.ndarray]) -> Path:
     normal), thickness (m). ZIP compressed, float32, scanline."""
     import OpenEXR
 
-    channels = {"RGB": np.ascontiguousarray(aovs["beauty"], dtype=np.float32),
-                "Z": np.ascontiguousarray(aovs["depth"], dtype=np.float32),
-                "thickness": np.ascontiguousarray(aovs["thickness"], dtype=np.float32)}
+    channels = {
+        "RGB": np.ascontiguousarray(aovs["beauty"], dtype=np.float32),
+        "Z": np.ascontiguousarray(aovs["depth"], dtype=np.float32),
+        "thickness": np.ascontiguousarray(aovs["thickness"], dtype=np.float32),
+    }
     for i, axis in enumerate("XYZ"):
         channels[f"N.{axis}"] = np.ascontiguousarray(aovs["normal"][..., i], dtype=np.float32)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
@@ -55,8 +57,9 @@ def write_exr(path: Path, aovs: dict[str, np.ndarray]) -> Path:
     return path
 
 
-def contact_sheet(frames: list[tuple[int, Path]], out: Path, columns: int, max_frames: int,
-                  thumb_width: int = 320) -> Path | None:
+def contact_sheet(
+    frames: list[tuple[int, Path]], out: Path, columns: int, max_frames: int, thumb_width: int = 320
+) -> Path | None:
     """A grid of evenly picked frames, each labelled with its frame number."""
     if not frames:
         return None

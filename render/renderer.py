@@ -25,8 +25,18 @@ from .passes.thickness import ThicknessPass, thickness_target
 from .passes.translucent_shadow_map import TranslucentShadowMapPass, tsm_target
 from .scene import SceneFrame
 
-PASS_ORDER = ("upload", "colliders", "depth", "thickness", "smoothing", "normals", "shadow_map",
-              "translucent_shadow_map", "shading", "flame")
+PASS_ORDER = (
+    "upload",
+    "colliders",
+    "depth",
+    "thickness",
+    "smoothing",
+    "normals",
+    "shadow_map",
+    "translucent_shadow_map",
+    "shading",
+    "flame",
+)
 
 
 @dataclass
@@ -46,10 +56,12 @@ class FrameResult:
 
     def aovs(self) -> dict[str, np.ndarray]:
         """beauty (linear RGB), depth (smoothed eye depth, 0 = none), normal (view space), thickness."""
-        return {"beauty": self.beauty(),
-                "depth": self.targets["smoothed"].read("depth"),
-                "normal": self.targets["normals"].read("normal")[..., :3],
-                "thickness": upsample(self.targets["thickness"].read("thickness"), self.targets["beauty"].size)}
+        return {
+            "beauty": self.beauty(),
+            "depth": self.targets["smoothed"].read("depth"),
+            "normal": self.targets["normals"].read("normal")[..., :3],
+            "thickness": upsample(self.targets["thickness"].read("thickness"), self.targets["beauty"].size),
+        }
 
 
 def upsample(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -78,18 +90,25 @@ class Renderer:
         self.encode = EncodePass(gl)
         self.flame = FlamePass(gl)
         ctx, size = self.ctx, self.size
-        self.targets = {"depth": depth_target(ctx, size), "smooth_spare": smoothing_target(ctx, size),
-                        "thickness": thickness_target(ctx, self.thickness_size),
-                        "normals": normals_target(ctx, size),
-                        "colliders": colliders_target(ctx, size), "beauty": beauty_target(ctx, size),
-                        "srgb8": srgb8_target(ctx, size),
-                        "shadow": shadow_target(ctx, spec.key_light.shadow_resolution),
-                        "tsm": tsm_target(ctx, spec.translucency.resolution)}
+        self.targets = {
+            "depth": depth_target(ctx, size),
+            "smooth_spare": smoothing_target(ctx, size),
+            "thickness": thickness_target(ctx, self.thickness_size),
+            "normals": normals_target(ctx, size),
+            "colliders": colliders_target(ctx, size),
+            "beauty": beauty_target(ctx, size),
+            "srgb8": srgb8_target(ctx, size),
+            "shadow": shadow_target(ctx, spec.key_light.shadow_resolution),
+            "tsm": tsm_target(ctx, spec.translucency.resolution),
+        }
 
     def _passes(self, kind: str) -> tuple[SplatDepthPass, ThicknessPass, TranslucentShadowMapPass]:
         if kind not in self._by_kind:
-            self._by_kind[kind] = (SplatDepthPass(self.gl, kind), ThicknessPass(self.gl, kind),
-                                   TranslucentShadowMapPass(self.gl, kind))
+            self._by_kind[kind] = (
+                SplatDepthPass(self.gl, kind),
+                ThicknessPass(self.gl, kind),
+                TranslucentShadowMapPass(self.gl, kind),
+            )
         return self._by_kind[kind]
 
     def _timed(self, timings: dict, name: str, func):
@@ -115,38 +134,63 @@ class Renderer:
 
         fluid, surface, colliders = self._timed(t, "upload", upload)
         try:
-            self._timed(t, "colliders", lambda: self.colliders.run(colliders, camera, spec.colliders.color,
-                                                                   T["colliders"]))
+            self._timed(
+                t, "colliders", lambda: self.colliders.run(colliders, camera, spec.colliders.color, T["colliders"])
+            )
             self._timed(t, "depth", lambda: depth_pass.run(surface, camera, T["depth"]))
-            self._timed(t, "thickness", lambda: thickness_pass.run(fluid, camera, T["depth"]["depth"],
-                                                                   spec.shading.tint_depth, T["thickness"]))
-            smoothed = self._timed(t, "smoothing", lambda: self.smoothing.run(
-                T["depth"], T["smooth_spare"], spec.smoothing, radius, camera))
+            self._timed(
+                t,
+                "thickness",
+                lambda: thickness_pass.run(fluid, camera, T["depth"]["depth"], spec.shading.tint_depth, T["thickness"]),
+            )
+            smoothed = self._timed(
+                t,
+                "smoothing",
+                lambda: self.smoothing.run(T["depth"], T["smooth_spare"], spec.smoothing, radius, camera),
+            )
             self._timed(t, "normals", lambda: self.normals.run(smoothed["depth"], camera, T["normals"]))
 
             bounds = scene.bounds()
             shadow = None
             if lights.key.shadow:
                 light_cam = ShadowMapPass.light_camera(lights.key, bounds)
-                self._timed(t, "shadow_map", lambda: ShadowMapPass(depth_pass, self.colliders).run(
-                    surface, colliders, light_cam, T["shadow"]))
+                self._timed(
+                    t,
+                    "shadow_map",
+                    lambda: ShadowMapPass(depth_pass, self.colliders).run(surface, colliders, light_cam, T["shadow"]),
+                )
                 shadow = (light_cam, T["shadow"]["depth"])
             tsm = None
             flame = lights.translucent
             if flame is not None and spec.translucency.enabled and fluid.count:
                 tsm_cam = TranslucentShadowMapPass.light_camera(flame, bounds, spec.translucency.resolution)
-                self._timed(t, "translucent_shadow_map", lambda: tsm_pass.run(
-                    surface, flame, tsm_cam, spec.shading.ior, T["tsm"]))
+                self._timed(
+                    t,
+                    "translucent_shadow_map",
+                    lambda: tsm_pass.run(surface, flame, tsm_cam, spec.shading.ior, T["tsm"]),
+                )
                 tsm = (tsm_cam, T["tsm"]["irradiance"], T["tsm"]["position"], flame)
-            inputs = {"u_fluid_depth": smoothed["depth"], "u_fluid_normal": T["normals"]["normal"],
-                      "u_fluid_position": T["normals"]["position"], "u_thickness": T["thickness"]["thickness"],
-                      "u_tint": T["thickness"]["tint"], "u_opaque_depth": T["colliders"]["depth"],
-                      "u_opaque_normal": T["colliders"]["normal"], "u_opaque_albedo": T["colliders"]["albedo"]}
-            self._timed(t, "shading", lambda: self.shading.run(inputs, camera, lights, spec, shadow, tsm, radius,
-                                                               T["beauty"]))
+            inputs = {
+                "u_fluid_depth": smoothed["depth"],
+                "u_fluid_normal": T["normals"]["normal"],
+                "u_fluid_position": T["normals"]["position"],
+                "u_thickness": T["thickness"]["thickness"],
+                "u_tint": T["thickness"]["tint"],
+                "u_opaque_depth": T["colliders"]["depth"],
+                "u_opaque_normal": T["colliders"]["normal"],
+                "u_opaque_albedo": T["colliders"]["albedo"],
+            }
+            self._timed(
+                t, "shading", lambda: self.shading.run(inputs, camera, lights, spec, shadow, tsm, radius, T["beauty"])
+            )
             if lights.flames and spec.flame.enabled:
-                self._timed(t, "flame", lambda: self.flame.run(lights.flames, camera, spec, smoothed["depth"],
-                                                               T["colliders"]["depth"], T["beauty"]))
+                self._timed(
+                    t,
+                    "flame",
+                    lambda: self.flame.run(
+                        lights.flames, camera, spec, smoothed["depth"], T["colliders"]["depth"], T["beauty"]
+                    ),
+                )
         finally:
             fluid.release()
             if surface is not fluid:

@@ -14,8 +14,7 @@ from .splats import SplatSet, empty_splats
 from .tint import melting_points_k, particle_tint
 
 BOUNDARY = 2
-CACHE_ATTRIBUTES = ["position", "velocity", "mass", "radius", "h", "density", "temperature", "phase",
-                    "object"]
+CACHE_ATTRIBUTES = ["position", "velocity", "mass", "radius", "h", "density", "temperature", "phase", "object"]
 
 
 @dataclass(frozen=True)
@@ -62,16 +61,25 @@ def boundary_splats(arrays: dict[str, np.ndarray], spec, collider_objects: set[i
     """Boundary particles of colliders (domain walls excluded when `collider_objects` is given)."""
     if len(arrays["position"]) == 0:
         return empty_splats()
-    keep = np.ones(len(arrays["position"]), bool) if collider_objects is None else \
-        np.isin(arrays["object"], sorted(collider_objects))
+    keep = (
+        np.ones(len(arrays["position"]), bool)
+        if collider_objects is None
+        else np.isin(arrays["object"], sorted(collider_objects))
+    )
     a = _subset(arrays, keep)
     radii = (a["radius"] * spec.colliders.particle_radius_scale).astype("f4")
     tint = np.tile(np.asarray(spec.colliders.color, "f4"), (len(radii), 1))
     return SplatSet(a["position"].astype("f4"), radii, tint)
 
 
-def build_scene(arrays: dict[str, np.ndarray], spec, *, melt_by_object: dict[int, float] | None = None,
-                collider_objects: set[int] | None = None, meshes: list[TriangleMesh] = ()) -> SceneFrame:
+def build_scene(
+    arrays: dict[str, np.ndarray],
+    spec,
+    *,
+    melt_by_object: dict[int, float] | None = None,
+    collider_objects: set[int] | None = None,
+    meshes: list[TriangleMesh] = (),
+) -> SceneFrame:
     """`arrays`: cache attributes of one frame (at least CACHE_ATTRIBUTES); `spec`: a RenderSpec."""
     boundary = arrays["phase"] == BOUNDARY
     fluid_arrays = _subset(arrays, ~boundary)
@@ -81,6 +89,7 @@ def build_scene(arrays: dict[str, np.ndarray], spec, *, melt_by_object: dict[int
         spacing = float(np.median(fluid_arrays["radius"])) * 2  # the sampling spacing
         surface = fluid.subset(~interior_mask(fluid_arrays["position"], spacing))
     mode = spec.colliders.mode
-    walls = boundary_splats(_subset(arrays, boundary), spec, collider_objects) if mode == "particles" \
-        else empty_splats()
+    walls = (
+        boundary_splats(_subset(arrays, boundary), spec, collider_objects) if mode == "particles" else empty_splats()
+    )
     return SceneFrame(fluid, surface, walls, list(meshes) if mode == "mesh" else [])

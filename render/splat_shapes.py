@@ -48,7 +48,7 @@ def orthonormal_frame(first: np.ndarray, hint: np.ndarray) -> np.ndarray:
 def colour_field_normals(pairs: NeighbourPairs, mass, density, h) -> np.ndarray:
     """Unit outward normals -grad c / |grad c| (zero where the field is flat)."""
     vol = mass / np.maximum(density, 1e-12)
-    r2 = pairs.dist ** 2
+    r2 = pairs.dist**2
     hh = h[pairs.i] ** 2
     # poly6 gradient: -945 / (32 pi h^9) r (h^2 - r^2)^2 with r = x_i - x_j = -offset; constants
     # cancel in the normalisation

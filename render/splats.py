@@ -34,9 +34,10 @@ class SplatSet:
     def mean_radius(self) -> float:
         return float(np.mean(self.radii)) if self.count else 0.0
 
-    def subset(self, mask: np.ndarray) -> "SplatSet":
-        return SplatSet(self.centers[mask], self.radii[mask], self.tint[mask],
-                        None if self.axes is None else self.axes[mask])
+    def subset(self, mask: np.ndarray) -> SplatSet:
+        return SplatSet(
+            self.centers[mask], self.radii[mask], self.tint[mask], None if self.axes is None else self.axes[mask]
+        )
 
     def instance_data(self) -> np.ndarray:
         """Interleaved float32 rows: sphere (c, r, tint), ellipsoid (c, a0, a1, a2, tint)."""

@@ -68,8 +68,7 @@ def render_stage(shot, dirs, options) -> dict:
             t0 = time.perf_counter()
             arrays = reader.read(frame, CACHE_ATTRIBUTES)
             t_read = time.perf_counter()
-            scene = build_scene(arrays, spec, melt_by_object=melt, collider_objects=collider_objects,
-                                meshes=meshes)
+            scene = build_scene(arrays, spec, melt_by_object=melt, collider_objects=collider_objects, meshes=meshes)
             t_scene = time.perf_counter()
             result = renderer.render(scene, camera, lights)
             t_gpu = time.perf_counter()
@@ -79,34 +78,61 @@ def render_stage(shot, dirs, options) -> dict:
             if spec.output.png:
                 write_png(png, result.beauty_srgb8())
                 written.append((frame, png))
-            times = {"read": t_read - t0, "pre_render": t_scene - t_read, **result.timings,
-                     "write": time.perf_counter() - t_gpu}
+            times = {
+                "read": t_read - t0,
+                "pre_render": t_scene - t_read,
+                **result.timings,
+                "write": time.perf_counter() - t_gpu,
+            }
             for k, v in times.items():
                 pass_totals[k] = pass_totals.get(k, 0.0) + v
-            log.info("render frame %d: %d particles, %.2f s (%s)", frame, scene.fluid.count,
-                     time.perf_counter() - t0, ", ".join(f"{k} {v:.3f}" for k, v in times.items()))
+            log.info(
+                "render frame %d: %d particles, %.2f s (%s)",
+                frame,
+                scene.fluid.count,
+                time.perf_counter() - t0,
+                ", ".join(f"{k} {v:.3f}" for k, v in times.items()),
+            )
             if options.progress is not None:
                 options.progress("render", done, len(frames), f"frame {frame}")
     finally:
         renderer.release()
         gl.release()
     elapsed = time.perf_counter() - t_start
-    figures = {"frames": len(frames), "seconds_per_frame": round(elapsed / len(frames), 3),
-               "resolution": list(spec.resolution), "gl_renderer": gl_renderer,
-               "pass_seconds_per_frame": {k: round(v / len(frames), 4) for k, v in pass_totals.items()}}
+    figures = {
+        "frames": len(frames),
+        "seconds_per_frame": round(elapsed / len(frames), 3),
+        "resolution": list(spec.resolution),
+        "gl_renderer": gl_renderer,
+        "pass_seconds_per_frame": {k: round(v / len(frames), 4) for k, v in pass_totals.items()},
+    }
     if spec.output.preview == "contact_sheet" and written:
-        sheet = contact_sheet(written, dirs.render / f"{shot.name}.contact_sheet.png",
-                              spec.output.contact_sheet_columns, spec.output.contact_sheet_max_frames)
+        sheet = contact_sheet(
+            written,
+            dirs.render / f"{shot.name}.contact_sheet.png",
+            spec.output.contact_sheet_columns,
+            spec.output.contact_sheet_max_frames,
+        )
         figures["contact_sheet"] = str(sheet)
     return figures
 
 
-def render_arrays(gl, arrays: dict, spec, *, melt_by_object=None, collider_objects=None, meshes=(),
-                  bounds=None, renderer: Renderer | None = None):
+def render_arrays(
+    gl,
+    arrays: dict,
+    spec,
+    *,
+    melt_by_object=None,
+    collider_objects=None,
+    meshes=(),
+    bounds=None,
+    renderer: Renderer | None = None,
+):
     """One frame of cache arrays -> FrameResult, outside the stage (tests, benchmarks).
     `bounds` frames camera presets and near/far; default: the scene's own box."""
-    scene = build_scene(arrays, spec, melt_by_object=melt_by_object, collider_objects=collider_objects,
-                        meshes=list(meshes))
+    scene = build_scene(
+        arrays, spec, melt_by_object=melt_by_object, collider_objects=collider_objects, meshes=list(meshes)
+    )
     camera = view_camera(spec.camera, spec.resolution, bounds or scene.bounds())
     renderer = renderer or Renderer(gl, spec)
     return renderer.render(scene, camera, scene_lights(spec))

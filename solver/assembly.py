@@ -76,29 +76,59 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     periodic = np.asarray(spec.domain.periodic)
     short = [a for a in range(3) if periodic[a] and dmax[a] - dmin[a] < 2.5 * layout.max_h]
     if short:  # the cell stencil would visit one cell twice
-        raise ShotError([ShotProblem(shot.path, "domain.periodic",
-                                     f"periodic axes at least 2.5 kernel supports long ({2.5 * layout.max_h:g} m)",
-                                     f"axis {'xyz'[short[0]]} is {dmax[short[0]] - dmin[short[0]]:g} m")])
+        raise ShotError(
+            [
+                ShotProblem(
+                    shot.path,
+                    "domain.periodic",
+                    f"periodic axes at least 2.5 kernel supports long ({2.5 * layout.max_h:g} m)",
+                    f"axis {'xyz'[short[0]]} is {dmax[short[0]] - dmin[short[0]]:g} m",
+                )
+            ]
+        )
     pad = np.where(periodic, 0.0, 2 * layout.max_h + layout.min_spacing)
     roles = set().union(*(cls.roles for cls in term_classes))
     h = arrays["h"]
-    grid = NeighborGrid(state, dmin - pad, (dmax - dmin) + 2 * pad, layout.max_h,
-                        periodic=tuple(periodic), max_neighbors=sol.max_neighbors,
-                        uniform_h=bool(np.all(h == np.float32(layout.max_h))) and Role.CHANGES_H not in roles,
-                        kernel_values=Role.READS_KERNEL_VALUES in roles)
-    ctx = Context(state=state, grid=grid, kernels=KernelSet(sol.kernel), shot=shot, layout=layout,
-                  selected=tuple(name for name, _ in selected), services_allowed=tuple(services))
+    grid = NeighborGrid(
+        state,
+        dmin - pad,
+        (dmax - dmin) + 2 * pad,
+        layout.max_h,
+        periodic=tuple(periodic),
+        max_neighbors=sol.max_neighbors,
+        uniform_h=bool(np.all(h == np.float32(layout.max_h))) and Role.CHANGES_H not in roles,
+        kernel_values=Role.READS_KERNEL_VALUES in roles,
+    )
+    ctx = Context(
+        state=state,
+        grid=grid,
+        kernels=KernelSet(sol.kernel),
+        shot=shot,
+        layout=layout,
+        selected=tuple(name for name, _ in selected),
+        services_allowed=tuple(services),
+    )
     terms = [cls(getattr(spec.terms, name), ctx) for name, cls in selected]
     for svc in services:  # a service no term touched yet (the scheme's) is built now, in declared order
         ctx.require(svc)
     parts = hook_order([*terms, *(ctx.services[svc] for svc in services)])
     sound_speed = scheme_cls.sound_speed_for(shot, layout)
-    scheme = scheme_cls(getattr(sol, sol.scheme), ctx, parts, sound_speed=sound_speed, cfl=sol.cfl,
-                        force_factor=sol.force_factor)
+    scheme = scheme_cls(
+        getattr(sol, sol.scheme), ctx, parts, sound_speed=sound_speed, cfl=sol.cfl, force_factor=sol.force_factor
+    )
     for part in [*(ctx.services[svc] for svc in services), *terms, scheme]:
         if restart is None:
             part.begin_run()
         else:
             part.restore(meta)
-    return Assembly(arch=arch, layout=layout, state=state, grid=grid, ctx=ctx, terms=terms, parts=parts,
-                    scheme=scheme, sound_speed=sound_speed)
+    return Assembly(
+        arch=arch,
+        layout=layout,
+        state=state,
+        grid=grid,
+        ctx=ctx,
+        terms=terms,
+        parts=parts,
+        scheme=scheme,
+        sound_speed=sound_speed,
+    )

@@ -41,8 +41,7 @@ class Context:
     @property
     def materials(self) -> tuple:
         """Per object index: the resolved Material, None for colliders and walls."""
-        return tuple(self.shot.materials.get(o["name"]) if o["kind"] == "object" else None
-                     for o in self.layout.objects)
+        return tuple(self.shot.materials.get(o["name"]) if o["kind"] == "object" else None for o in self.layout.objects)
 
     @property
     def rest(self) -> dict:

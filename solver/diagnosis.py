@@ -11,8 +11,10 @@ import numpy as np
 class SimulationDiverged(RuntimeError):
     def __init__(self, frame: int, substep: int, particle_id: int, term: str, detail: str):
         self.frame, self.substep, self.particle_id, self.term = frame, substep, particle_id, term
-        super().__init__(f"frame {frame}, substep {substep}, particle id {particle_id}: {detail} "
-                         f"(largest or non-finite contribution: term '{term}')")
+        super().__init__(
+            f"frame {frame}, substep {substep}, particle id {particle_id}: {detail} "
+            f"(largest or non-finite contribution: term '{term}')"
+        )
 
 
 class TimeStepTooSmall(RuntimeError):
@@ -27,8 +29,9 @@ def fastest_particle(state) -> int:
     return int(np.nanargmax(np.nan_to_num(speed, nan=np.inf)))
 
 
-def diagnose(frame: int, substep: int, i: int, vmax: float, max_speed: float, state, scheme,
-             terms) -> SimulationDiverged:
+def diagnose(
+    frame: int, substep: int, i: int, vmax: float, max_speed: float, state, scheme, terms
+) -> SimulationDiverged:
     """The failure at particle index `i`: its density if that is not finite, else every force
     contribution at it (the pressure and each term with a pair force) and the largest named."""
     pid = int(state.id[i])
@@ -41,7 +44,11 @@ def diagnose(frame: int, substep: int, i: int, vmax: float, max_speed: float, st
             contributions[t.name] = scheme.term_accel_at(i, t.accel_pair)
     mags = {k: float(np.linalg.norm(np.asarray(v))) for k, v in contributions.items()}
     worst = max(mags, key=lambda k: (not math.isfinite(mags[k]), mags[k]))
-    detail = (f"speed {vmax:.3g} m/s exceeds solver.max_speed = {max_speed:g}"
-              if math.isfinite(vmax) else "non-finite velocity")
-    return SimulationDiverged(frame, substep, pid, worst,
-                              detail + "; |a| by term: " + ", ".join(f"{k} {v:.3g}" for k, v in mags.items()))
+    detail = (
+        f"speed {vmax:.3g} m/s exceeds solver.max_speed = {max_speed:g}"
+        if math.isfinite(vmax)
+        else "non-finite velocity"
+    )
+    return SimulationDiverged(
+        frame, substep, pid, worst, detail + "; |a| by term: " + ", ".join(f"{k} {v:.3g}" for k, v in mags.items())
+    )

@@ -11,7 +11,6 @@ Cubic spline (Monaghan 1992), q = r / h, σ = 8 / (π h³):
 A `KernelSet` picks one family at compile time (ti.static), so the other compiles nothing.
 """
 
-
 import math
 
 import taichi as ti

@@ -50,15 +50,30 @@ def build_layout(shot: LoadedShot) -> Layout:
             if len(pts):
                 pts = pts[seeding.signed_distance(col.shape, pts, meshes.get(("colliders", c))) > s / 2]
         if len(pts) == 0:
-            raise ShotError([ShotProblem(shot.path, f"objects[{i}].shape",
-                                         f"a shape that holds at least one particle at spacing {s}")])
+            raise ShotError(
+                [
+                    ShotProblem(
+                        shot.path, f"objects[{i}].shape", f"a shape that holds at least one particle at spacing {s}"
+                    )
+                ]
+            )
         h = sol.support_factor * s
         mass = mat.density / seeding.lattice_density_sum(sol.kernel, s, h)
         liquid = obj.phase == "liquid" or (obj.phase == "auto" and obj.temperature_c >= mat.melting_point_c)
         depth = np.maximum(-seeding.signed_distance(obj.shape, pts, meshes.get(("objects", i))), 0.0)
-        dyn.append(dict(position=pts, velocity=np.broadcast_to(obj.velocity, pts.shape), mass=mass, h=h,
-                        radius=s / 2, temperature=obj.temperature_c + ZERO_CELSIUS, phase=1 if liquid else 0,
-                        object=len(objects), depth=0.0 if liquid else depth))
+        dyn.append(
+            dict(
+                position=pts,
+                velocity=np.broadcast_to(obj.velocity, pts.shape),
+                mass=mass,
+                h=h,
+                radius=s / 2,
+                temperature=obj.temperature_c + ZERO_CELSIUS,
+                phase=1 if liquid else 0,
+                object=len(objects),
+                depth=0.0 if liquid else depth,
+            )
+        )
         objects.append({"name": obj.name, "kind": "object", "material": mat.name})
         rest.append(mat.density)
 
@@ -70,17 +85,34 @@ def build_layout(shot: LoadedShot) -> Layout:
         thickness = (col.layers * s) if col.layers else max_h
         pts = seeding.sample_shell(col.shape, s, thickness, meshes.get(("colliders", c)))
         depth = np.maximum(-seeding.signed_distance(col.shape, pts, meshes.get(("colliders", c))), 0.0)
-        bnd.append(dict(position=pts, depth=depth, h=sol.support_factor * s, radius=s / 2,
-                        temperature=col.temperature_c + ZERO_CELSIUS, object=len(objects), spacing=s))
+        bnd.append(
+            dict(
+                position=pts,
+                depth=depth,
+                h=sol.support_factor * s,
+                radius=s / 2,
+                temperature=col.temperature_c + ZERO_CELSIUS,
+                object=len(objects),
+                spacing=s,
+            )
+        )
         objects.append({"name": col.name, "kind": "collider", "material": ""})
         rest.append(ref_density)
     if spec.domain.walls == "particles":
-        pts = seeding.sample_walls(spec.domain.min, spec.domain.max, min_spacing, max_h,
-                                   spec.domain.open_top, spec.domain.periodic)
-        bnd.append(dict(position=pts, depth=seeding.outside_distance(spec.domain.min, spec.domain.max, pts,
-                                                                      spec.domain.periodic),
-                        h=sol.support_factor * min_spacing, radius=min_spacing / 2,
-                        temperature=WALL_TEMPERATURE_K, object=len(objects), spacing=min_spacing))
+        pts = seeding.sample_walls(
+            spec.domain.min, spec.domain.max, min_spacing, max_h, spec.domain.open_top, spec.domain.periodic
+        )
+        bnd.append(
+            dict(
+                position=pts,
+                depth=seeding.outside_distance(spec.domain.min, spec.domain.max, pts, spec.domain.periodic),
+                h=sol.support_factor * min_spacing,
+                radius=min_spacing / 2,
+                temperature=WALL_TEMPERATURE_K,
+                object=len(objects),
+                spacing=min_spacing,
+            )
+        )
         objects.append({"name": "domain_walls", "kind": "collider", "material": ""})
         rest.append(ref_density)
 
@@ -109,9 +141,12 @@ def build_layout(shot: LoadedShot) -> Layout:
     b = _sort_by_cell(b, max_h)
     arrays = {k: np.concatenate([b[k], d[k]]) for k in d}
     nb = len(b["id"])
-    arrays["id"] = np.concatenate([np.arange(len(d["id"]), len(d["id"]) + nb), np.arange(len(d["id"]))]).astype(np.int64)
-    return Layout(arrays=arrays, n_boundary=nb, objects=objects, rest_density=rest, min_spacing=min_spacing,
-                  max_h=max_h)
+    arrays["id"] = np.concatenate([np.arange(len(d["id"]), len(d["id"]) + nb), np.arange(len(d["id"]))]).astype(
+        np.int64
+    )
+    return Layout(
+        arrays=arrays, n_boundary=nb, objects=objects, rest_density=rest, min_spacing=min_spacing, max_h=max_h
+    )
 
 
 def _sort_by_cell(arrays: dict, cell: float) -> dict:

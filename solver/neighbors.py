@@ -13,18 +13,17 @@ slots for ~30 neighbours) made the DFSPH solver passes 2-4x slower: the used thi
 spread over three times the memory.
 """
 
-
 import numpy as np
 import taichi as ti
 
 from .state import SPREAD_BLOCK
 
-
 SCAN_BLOCK = 4096  # cells per block of the two-level prefix sum
 LIST_BLOCK = 32  # particles per block of the list build (each block's lists are contiguous; 16 and
-                 # 32 build as fast as fixed rows, 64 and 256 took twice as long on this CPU: Taichi
-                 # runs a range-for in tasks of >= 512 turns, so ~500 blocks made one task, one thread)
+# 32 build as fast as fixed rows, 64 and 256 took twice as long on this CPU: Taichi
+# runs a range-for in tasks of >= 512 turns, so ~500 blocks made one task, one thread)
 assert SPREAD_BLOCK % LIST_BLOCK == 0
+
 
 class NeighborOverflow(RuntimeError):
     pass
@@ -32,9 +31,18 @@ class NeighborOverflow(RuntimeError):
 
 @ti.data_oriented
 class NeighborGrid:
-    def __init__(self, state, origin, extent, cell_size: float, periodic=(False, False, False),
-                 max_neighbors: int = 96, cells_per_support: int = 2, uniform_h: bool = False,
-                 kernel_values: bool = False):
+    def __init__(
+        self,
+        state,
+        origin,
+        extent,
+        cell_size: float,
+        periodic=(False, False, False),
+        max_neighbors: int = 96,
+        cells_per_support: int = 2,
+        uniform_h: bool = False,
+        kernel_values: bool = False,
+    ):
         """`cell_size`: the largest support radius. `uniform_h`: every particle has that support (no
         per-pair max to take). `kernel_values`: keep a slot per list entry for W_ij (the density
         pass fills it; passes before the positions move read it instead of re-evaluating W)."""
@@ -161,8 +169,9 @@ class NeighborGrid:
         return self.first[i] + self.neighbor_count[i]
 
     @ti.func
-    def _append(self, i: ti.i32, base: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32,
-                count: ti.i32) -> ti.i32:
+    def _append(
+        self, i: ti.i32, base: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32, count: ti.i32
+    ) -> ti.i32:
         """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list, which starts at
         slot `base`. Branch-free:
         every candidate is written to the next slot and the slot advances only when it is a
@@ -193,8 +202,10 @@ class NeighborGrid:
         elif cy < 0 or cy >= self.dims[1]:
             inside = False
         if inside:
-            out = ti.math.ivec2(self.cell_start[self.flat(ti.math.ivec3(cx, cy, z0))],
-                                self.cell_start[self.flat(ti.math.ivec3(cx, cy, z1)) + 1])
+            out = ti.math.ivec2(
+                self.cell_start[self.flat(ti.math.ivec3(cx, cy, z0))],
+                self.cell_start[self.flat(ti.math.ivec3(cx, cy, z1)) + 1],
+            )
         return out
 
     @ti.kernel
@@ -225,7 +236,9 @@ class NeighborGrid:
                         z1 = self.dims[2] - 1
                 else:
                     z0, z1 = ti.max(z0, 0), ti.min(z1, self.dims[2] - 1)
-                for d in ti.static(ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))):
+                for d in ti.static(
+                    ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))
+                ):
                     r = self._column(ci, d, z0, z1)
                     count = self._append(i, base, xi, hi, r[0], r[1], count)
                     if ti.static(self.periodic[2]):
@@ -306,8 +319,10 @@ class NeighborGrid:
         self._lists(bool(visit) and self.visitor is not None)
         over = int(self.overflow[None])
         if over:
-            raise NeighborOverflow(f"a particle has {over} neighbours, more than solver.max_neighbors = "
-                                   f"{self.max_neighbors}: the material is over-compressed or the setting too low")
+            raise NeighborOverflow(
+                f"a particle has {over} neighbours, more than solver.max_neighbors = "
+                f"{self.max_neighbors}: the material is over-compressed or the setting too low"
+            )
 
     # ------------------------------------------------------------ locality
     @ti.kernel

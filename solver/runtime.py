@@ -58,9 +58,18 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
     last_error = None
     for candidate in choices:
         try:
-            ti.init(arch=candidate, default_fp=ti.f32, default_ip=ti.i32, offline_cache=True, fast_math=True,
-                    offline_cache_file_path=str(cache), log_level=ti.WARN, debug=debug,
-                    random_seed=0, cpu_max_num_threads=os.cpu_count())
+            ti.init(
+                arch=candidate,
+                default_fp=ti.f32,
+                default_ip=ti.i32,
+                offline_cache=True,
+                fast_math=True,
+                offline_cache_file_path=str(cache),
+                log_level=ti.WARN,
+                debug=debug,
+                random_seed=0,
+                cpu_max_num_threads=os.cpu_count(),
+            )
             used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
             if arch == "gpu" and used in ("x64", "arm64"):
                 raise RuntimeError("no GPU backend available")

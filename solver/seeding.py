@@ -187,7 +187,7 @@ def lattice_density_sum(kernel: str, spacing: float, support: float) -> float:
 
 def kernel_w(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
     if kernel == "mcg03":
-        return np.where(r < h, 315.0 / (64.0 * math.pi * h ** 9) * np.clip(h * h - r * r, 0, None) ** 3, 0.0)
+        return np.where(r < h, 315.0 / (64.0 * math.pi * h**9) * np.clip(h * h - r * r, 0, None) ** 3, 0.0)
     q = r / h
-    sigma = 8.0 / (math.pi * h ** 3)
-    return np.where(q <= 0.5, sigma * (6 * (q ** 3 - q ** 2) + 1), np.where(q <= 1.0, sigma * 2 * (1 - q) ** 3, 0.0))
+    sigma = 8.0 / (math.pi * h**3)
+    return np.where(q <= 0.5, sigma * (6 * (q**3 - q**2) + 1), np.where(q <= 1.0, sigma * 2 * (1 - q) ** 3, 0.0))

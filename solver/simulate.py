@@ -61,8 +61,23 @@ class Simulation:
     # ------------------------------------------------------------ stepping
     def persistent_fields(self) -> list:
         s = self.state
-        names = ["position", "velocity", "mass", "h", "radius", "density", "temperature", "phase",
-                 "split_level", "object", "id", "normal", "depth", "pressure", "accel"] + s.extra
+        names = [
+            "position",
+            "velocity",
+            "mass",
+            "h",
+            "radius",
+            "density",
+            "temperature",
+            "phase",
+            "split_level",
+            "object",
+            "id",
+            "normal",
+            "depth",
+            "pressure",
+            "accel",
+        ] + s.extra
         return [getattr(s, n) for n in names]
 
     def dt_limits(self) -> list[tuple[float, str]]:
@@ -85,8 +100,10 @@ class Simulation:
             dt, reason = min(limits)
             remaining = t_end - self.time
             if dt < sol.dt_min:
-                raise TimeStepTooSmall(f"frame {frame}: the time step {dt:.3g} s limited by '{reason}' is "
-                                       f"below solver.dt_min = {sol.dt_min:g} s")
+                raise TimeStepTooSmall(
+                    f"frame {frame}: the time step {dt:.3g} s limited by '{reason}' is "
+                    f"below solver.dt_min = {sol.dt_min:g} s"
+                )
             steps = max(1, math.ceil(remaining / dt - 1e-9))
             dt = remaining / steps
             if self.reorder_every and self.substeps % self.reorder_every == 0:
@@ -146,11 +163,16 @@ class Simulation:
 
     def solver_settings(self) -> dict:
         spec = self.shot.spec
-        return {"scheme": spec.solver.scheme, "kernel": spec.solver.kernel, "sound_speed": self.sound_speed,
-                "support_factor": spec.solver.support_factor, "terms": {
-                    t: getattr(spec.terms, t).model_dump(mode="json") for t in self.selected},
-                "particles": self.state.n, "boundary_particles": self.state.n_boundary,
-                "solver": spec.solver.model_dump(mode="json")}
+        return {
+            "scheme": spec.solver.scheme,
+            "kernel": spec.solver.kernel,
+            "sound_speed": self.sound_speed,
+            "support_factor": spec.solver.support_factor,
+            "terms": {t: getattr(spec.terms, t).model_dump(mode="json") for t in self.selected},
+            "particles": self.state.n,
+            "boundary_particles": self.state.n_boundary,
+            "solver": spec.solver.model_dump(mode="json"),
+        }
 
 
 # ---------------------------------------------------------------- the stage
@@ -171,9 +193,17 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
                 restart = (f.arrays(), f.meta)
             first = last
     sim = Simulation(shot, options.arch, restart=restart)
-    manifest = Manifest(shot_name=shot.name, shot_hash=shot.hash, code_version=__version__, fps=fps,
-                        frame_start=start, frame_end=spec.shot.frames[1], attributes=sim.attributes(),
-                        solver=sim.solver_settings(), objects=sim.layout.objects)
+    manifest = Manifest(
+        shot_name=shot.name,
+        shot_hash=shot.hash,
+        code_version=__version__,
+        fps=fps,
+        frame_start=start,
+        frame_end=spec.shot.frames[1],
+        attributes=sim.attributes(),
+        solver=sim.solver_settings(),
+        objects=sim.layout.objects,
+    )
     writer = CacheWriter(dirs.cache, manifest, overwrite=options.overwrite, resume=restart is not None)
     if restart is None:
         writer.write_frame(start, sim.frame_arrays(), sim.frame_meta())
@@ -194,13 +224,24 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
         writer.finalize("failed", {"error": str(exc)})
         raise RunFailure(str(exc)) from None
     wall = time.perf_counter() - t0
-    stats = {"particles": sim.state.n_dynamic, "boundary_particles": sim.state.n_boundary,
-             "substeps": sim.substeps, "simulated_s": sim.time, "loop_wall_s": round(wall, 3),
-             "particle_steps_per_s": round(particle_steps / wall) if wall > 0 else None} | sim.stats()
+    stats = {
+        "particles": sim.state.n_dynamic,
+        "boundary_particles": sim.state.n_boundary,
+        "substeps": sim.substeps,
+        "simulated_s": sim.time,
+        "loop_wall_s": round(wall, 3),
+        "particle_steps_per_s": round(particle_steps / wall) if wall > 0 else None,
+    } | sim.stats()
     phase_change = sim.term("phase_change")
     if phase_change is not None:
         pc = phase_change.summary()
-        log.info("phase change: %d melted, %d set, %d evaporated (%.4g kg removed, %.4g J of enthalpy)",
-                 pc["melted"], pc["solidified"], pc["evaporated"], pc["removed_mass_kg"], pc["removed_enthalpy_j"])
+        log.info(
+            "phase change: %d melted, %d set, %d evaporated (%.4g kg removed, %.4g J of enthalpy)",
+            pc["melted"],
+            pc["solidified"],
+            pc["evaporated"],
+            pc["removed_mass_kg"],
+            pc["removed_enthalpy_j"],
+        )
     writer.finalize("complete" if end == spec.shot.frames[1] else "partial", stats)
     return stats

@@ -19,7 +19,6 @@ kernel when it compiles), so removing particles (evaporation, `compact`) or addi
 survivors' order and their stable ids.
 """
 
-
 import math
 
 import numpy as np
@@ -29,9 +28,9 @@ from taichi.lang import impl
 from pipeline.cache import PHASES
 
 SPREAD_BLOCK = 2048  # particles per block of the spread order: a block's neighbours stay hot in
-                     # cache (forced on a uniform 28k DFSPH flow it still costs ~6 % per substep)
+# cache (forced on a uniform 28k DFSPH flow it still costs ~6 % per substep)
 SPREAD_IMBALANCE = 0.1  # spread when a thread's part holds this much more liquid than the mean
-                        # (a half-solid 28k dam break: 7-10 % less wall time per substep)
+# (a half-solid 28k dam break: 7-10 % less wall time per substep)
 SOLID, LIQUID, BOUNDARY = PHASES["solid"], PHASES["liquid"], PHASES["boundary"]
 
 # name -> (taichi dtype, vector length or 0 for scalars, numpy dtype for the cache)
@@ -66,8 +65,12 @@ def _make(dtype, width: int, capacity: int):
 
 @ti.data_oriented
 class ParticleState:
-    def __init__(self, capacity: int, extra_fields: dict[str, tuple] | None = None,
-                 cached_fields: dict[str, object] | None = None):
+    def __init__(
+        self,
+        capacity: int,
+        extra_fields: dict[str, tuple] | None = None,
+        cached_fields: dict[str, object] | None = None,
+    ):
         self.capacity = int(capacity)
         self.n_boundary = 0
         self._n_device = ti.field(ti.i32, ())
@@ -117,7 +120,7 @@ class ParticleState:
         if threads <= 1 or self._n - self.n_boundary < 2 * SPREAD_BLOCK:  # nothing to permute or balance:
             self.set_loop_order(False)  # no copy of the phases (a GPU, a small shot)
             return False
-        liquid = self.phase.to_numpy()[self.n_boundary:self._n] == LIQUID
+        liquid = self.phase.to_numpy()[self.n_boundary : self._n] == LIQUID
         counts = [int(part.sum()) for part in np.array_split(liquid, int(threads))]
         mean = sum(counts) / len(counts)
         self.set_loop_order(mean > 0 and max(counts) > (1.0 + SPREAD_IMBALANCE) * mean)
@@ -161,8 +164,12 @@ class ParticleState:
         kept = int(self._kept[None])
         removed = self._n - self.n_boundary - kept
         if removed:
-            self.apply_order([getattr(self, name) for name in self.field_names()], self._keep_order,
-                             self.n_boundary, self.n_boundary + kept)
+            self.apply_order(
+                [getattr(self, name) for name in self.field_names()],
+                self._keep_order,
+                self.n_boundary,
+                self.n_boundary + kept,
+            )
             self.n = self.n_boundary + kept
         return removed
 
@@ -171,8 +178,11 @@ class ParticleState:
         for f in fields:
             key = (f.dtype, getattr(f, "n", 0), f.shape)
             if key not in self._scratch:  # one scratch field per field type, reused
-                self._scratch[key] = (ti.Vector.field(f.n, f.dtype, shape=f.shape) if hasattr(f, "n")
-                                      else ti.field(f.dtype, shape=f.shape))
+                self._scratch[key] = (
+                    ti.Vector.field(f.n, f.dtype, shape=f.shape)
+                    if hasattr(f, "n")
+                    else ti.field(f.dtype, shape=f.shape)
+                )
             _gather_range(f, self._scratch[key], order, first, end)
             _copy_range(f, self._scratch[key], first, end)
 
@@ -212,7 +222,7 @@ def _golden_stride(blocks: int) -> int:
     permutation whose every contiguous part samples the whole range about evenly (a Kronecker
     sequence): for 64 to 40,000 blocks each half of the turns takes 40-60 % of its blocks from each
     half of the range, and each quarter at least 15 % from each quarter."""
-    target = blocks / ((1 + 5 ** 0.5) / 2)
+    target = blocks / ((1 + 5**0.5) / 2)
     lo, hi = math.floor(target), math.floor(target) + 1  # outward, nearest first: a coprime is a few steps away
     while lo >= 1 or hi < blocks:
         if hi >= blocks or (lo >= 1 and target - lo <= hi - target):

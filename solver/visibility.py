@@ -13,9 +13,6 @@ substep. Spheres rather than flat discs: on a surface seen at an angle, a neighb
 its centre distance would hide a particle by sin θ × spacing.
 """
 
-
-
-
 import taichi as ti
 
 FAR = 1.0e30
@@ -127,6 +124,3 @@ class CubeDepthMap:
         else:
             self.restore_static()
         self.rasterise(s.n_boundary, s.n)
-
-
-

@@ -24,9 +24,13 @@ def imports_of(package: str) -> dict[str, set[str]]:
 
 
 def offenders(package, forbidden):
-    return {f: sorted(n for n in names if n.split(".")[0] in forbidden or any(n.startswith(x + ".") or n == x for x in forbidden))
-            for f, names in imports_of(package).items()
-            if any(n.split(".")[0] in forbidden or any(n.startswith(x + ".") or n == x for x in forbidden) for n in names)}
+    return {
+        f: sorted(
+            n for n in names if n.split(".")[0] in forbidden or any(n.startswith(x + ".") or n == x for x in forbidden)
+        )
+        for f, names in imports_of(package).items()
+        if any(n.split(".")[0] in forbidden or any(n.startswith(x + ".") or n == x for x in forbidden) for n in names)
+    }
 
 
 def test_render_never_imports_solver_or_taichi():
@@ -54,7 +58,9 @@ def test_import_linter_contracts():
 
 
 def test_check_does_not_load_taichi():
-    code = ("import sys; from pipeline.cli import main; main(['check', 'shots/wax_slope.toml']); "
-            "assert 'taichi' not in sys.modules and 'moderngl' not in sys.modules, 'heavy import'")
+    code = (
+        "import sys; from pipeline.cli import main; main(['check', 'shots/wax_slope.toml']); "
+        "assert 'taichi' not in sys.modules and 'moderngl' not in sys.modules, 'heavy import'"
+    )
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr

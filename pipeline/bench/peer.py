@@ -28,23 +28,46 @@ GLDISPATCH = "/lib/x86_64-linux-gnu/libGLdispatch.so.0"
 def dambreak_scene(radius: float, method: str, box_obj: str) -> dict:
     """The reference dam-break scene (docs/benchmarks.md): tank [-0.8, 0.8] x [0, 2] x [-0.4, 0.4], block [-0.8, -0.2] x [0, 1.2] x
     [-0.3, 0.3], ρ0 1000, viscosity 0.01 (Standard), volume-map walls (Bender 2019)."""
-    cfg = {"particleRadius": radius, "numberOfStepsPerRenderUpdate": 1, "gravitation": [0, -9.81, 0],
-           "cflMethod": 1, "cflFactor": 1, "cflMaxTimeStepSize": 0.005, "boundaryHandlingMethod": 2}
+    cfg = {
+        "particleRadius": radius,
+        "numberOfStepsPerRenderUpdate": 1,
+        "gravitation": [0, -9.81, 0],
+        "cflMethod": 1,
+        "cflFactor": 1,
+        "cflMaxTimeStepSize": 0.005,
+        "boundaryHandlingMethod": 2,
+    }
     if method == "dfsph":
         cfg["simulationMethod"] = 4
-        cfg["DFSPH"] = {"minIterations": 2, "maxIterations": 100, "maxError": 0.05, "maxIterationsV": 100,
-                        "maxErrorV": 0.1, "enableDivergenceSolver": True}
+        cfg["DFSPH"] = {
+            "minIterations": 2,
+            "maxIterations": 100,
+            "maxError": 0.05,
+            "maxIterationsV": 100,
+            "maxErrorV": 0.1,
+            "enableDivergenceSolver": True,
+        }
     else:
         cfg["simulationMethod"] = 0
         cfg["cflMaxTimeStepSize"] = 0.0005
         cfg["WCSPH"] = {"stiffness": 50000, "exponent": 7}
     return {
         "Configuration": cfg,
-        "Materials": [{"id": "Fluid", "density0": 1000, "viscosityMethod": 1,
-                       "Standard viscosity": {"viscosity": 0.01}}],
-        "RigidBodies": [{"geometryFile": box_obj, "translation": [0, 1.0, 0], "scale": [1.6, 2.0, 0.8],
-                         "isDynamic": False, "isWall": True, "mapInvert": True, "mapThickness": 0.0,
-                         "mapResolution": [40, 40, 40]}],
+        "Materials": [
+            {"id": "Fluid", "density0": 1000, "viscosityMethod": 1, "Standard viscosity": {"viscosity": 0.01}}
+        ],
+        "RigidBodies": [
+            {
+                "geometryFile": box_obj,
+                "translation": [0, 1.0, 0],
+                "scale": [1.6, 2.0, 0.8],
+                "isDynamic": False,
+                "isWall": True,
+                "mapInvert": True,
+                "mapThickness": 0.0,
+                "mapResolution": [40, 40, 40],
+            }
+        ],
         "FluidBlocks": [{"denseMode": 0, "start": [-0.8, 0.0, -0.3], "end": [-0.2, 1.2, 0.3]}],
     }
 
@@ -100,21 +123,35 @@ def run_splishsplash(size: str, sim_time: float, method: str = "dfsph", threads:
     env = dict(os.environ, OMP_NUM_THREADS=str(threads or os.cpu_count() or 1))
     if Path(GLDISPATCH).exists():
         env["LD_PRELOAD"] = GLDISPATCH
-    proc = subprocess.run([sys.executable, str(work / "child.py"), str(scene), str(sim_time), str(work)],
-                          env=env, capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, str(work / "child.py"), str(scene), str(sim_time), str(work)],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     if proc.returncode != 0 or not (work / "result.json").exists():
         raise RuntimeError(f"SPlisHSPlasH run failed ({proc.returncode}): {proc.stderr[-2000:]}")
     r = json.loads((work / "result.json").read_text())
     rho = np.asarray(r.pop("density")) / 1000.0
     comp = np.maximum(rho - 1.0, 0.0)
     loop, t = r["loop_wall_s"], r["simulated_s"]
-    return {"solver": "SPlisHSPlasH " + _peer_version(), "method": method.upper(), "size": size,
-            "particles": r["particles"], "substeps": r["substeps"], "simulated_s": round(t, 4),
-            "setup_s": round(r["setup_s"], 2), "loop_wall_s": round(loop, 2),
-            "wall_s_per_simulated_s": round(loop / t, 2) if t > 0 else None,
-            "particle_steps_per_s": round(r["particles"] * r["substeps"] / loop) if loop > 0 else None,
-            "mean_density_err": float(comp.mean()), "max_density_err": float(comp.max()),
-            "front_x": r["front_x"], "inside_tank": r["inside"], "threads": env["OMP_NUM_THREADS"]}
+    return {
+        "solver": "SPlisHSPlasH " + _peer_version(),
+        "method": method.upper(),
+        "size": size,
+        "particles": r["particles"],
+        "substeps": r["substeps"],
+        "simulated_s": round(t, 4),
+        "setup_s": round(r["setup_s"], 2),
+        "loop_wall_s": round(loop, 2),
+        "wall_s_per_simulated_s": round(loop / t, 2) if t > 0 else None,
+        "particle_steps_per_s": round(r["particles"] * r["substeps"] / loop) if loop > 0 else None,
+        "mean_density_err": float(comp.mean()),
+        "max_density_err": float(comp.max()),
+        "front_x": r["front_x"],
+        "inside_tank": r["inside"],
+        "threads": env["OMP_NUM_THREADS"],
+    }
 
 
 def _peer_version() -> str:
@@ -155,15 +192,30 @@ def run_tallow_dfsph(size: str, arch: str, sim_time: float) -> dict:
     x = s.position.to_numpy()[: s.n][phase == 1]
     comp = np.maximum(rho - 1.0, 0.0)
     tot = sim.scheme.totals
-    return {"solver": "tallow", "method": f"DFSPH ({shot.spec.solver.kernel})", "size": size,
-            "particles": s.n_dynamic, "boundary_particles": s.n_boundary, "arch": sim.arch,
-            "substeps": steps, "simulated_s": round(sim.time - time0, 4), "setup_s": round(setup, 2),
-            "loop_wall_s": round(loop, 2), "wall_s_per_simulated_s": round(loop / (sim.time - time0), 2),
-            "particle_steps_per_s": round(s.n_dynamic * steps / loop), "mean_density_err": float(comp.mean()),
-            "max_density_err": float(comp.max()), "front_x": float(x[:, 0].max()),
-            "solver_density_err_mean_over_frames": float(np.mean(errs)),
-            "density_iterations_per_step": round((tot["density_iterations"] - it0["density_iterations"]) / max(steps, 1), 2),
-            "divergence_iterations_per_step": round((tot["divergence_iterations"] - it0["divergence_iterations"]) / max(steps, 1), 2)}
+    return {
+        "solver": "tallow",
+        "method": f"DFSPH ({shot.spec.solver.kernel})",
+        "size": size,
+        "particles": s.n_dynamic,
+        "boundary_particles": s.n_boundary,
+        "arch": sim.arch,
+        "substeps": steps,
+        "simulated_s": round(sim.time - time0, 4),
+        "setup_s": round(setup, 2),
+        "loop_wall_s": round(loop, 2),
+        "wall_s_per_simulated_s": round(loop / (sim.time - time0), 2),
+        "particle_steps_per_s": round(s.n_dynamic * steps / loop),
+        "mean_density_err": float(comp.mean()),
+        "max_density_err": float(comp.max()),
+        "front_x": float(x[:, 0].max()),
+        "solver_density_err_mean_over_frames": float(np.mean(errs)),
+        "density_iterations_per_step": round(
+            (tot["density_iterations"] - it0["density_iterations"]) / max(steps, 1), 2
+        ),
+        "divergence_iterations_per_step": round(
+            (tot["divergence_iterations"] - it0["divergence_iterations"]) / max(steps, 1), 2
+        ),
+    }
 
 
 def main(argv=None) -> int:

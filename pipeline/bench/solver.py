@@ -9,7 +9,6 @@ A benchmark, never a test: tests do not assert wall time.
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from pathlib import Path
@@ -20,9 +19,13 @@ from pipeline.errors import BadInput
 from pipeline.shot import load_shot
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
-SIZES = {"28k": ("dambreak_28k.toml", 1.0), "28k-ghost": ("dambreak_28k_ghost.toml", 1.0),
-         "101k": ("dambreak_101k.toml", 0.25),
-         "28k-dfsph": ("dambreak_28k_dfsph.toml", 1.0), "101k-dfsph": ("dambreak_101k_dfsph.toml", 0.25)}
+SIZES = {
+    "28k": ("dambreak_28k.toml", 1.0),
+    "28k-ghost": ("dambreak_28k_ghost.toml", 1.0),
+    "101k": ("dambreak_101k.toml", 0.25),
+    "28k-dfsph": ("dambreak_28k_dfsph.toml", 1.0),
+    "101k-dfsph": ("dambreak_101k_dfsph.toml", 0.25),
+}
 
 
 def run_dambreak(size: str, arch: str, sim_time: float | None = None) -> dict:
@@ -48,12 +51,21 @@ def run_dambreak(size: str, arch: str, sim_time: float | None = None) -> dict:
     x = s.position.to_numpy()[: s.n][phase == 1]
     comp = np.maximum(rho / 1000.0 - 1.0, 0.0)
     return {
-        "solver": "tallow", "method": f"{shot.spec.solver.scheme.upper()} ({shot.spec.solver.kernel} kernel)",
-        "size": size, "particles": s.n_dynamic, "boundary_particles": s.n_boundary, "arch": sim.arch,
-        "substeps": steps, "simulated_s": round(sim.time - time0, 4), "setup_s": round(setup, 2),
-        "loop_wall_s": round(loop, 2), "wall_s_per_simulated_s": round(loop / (sim.time - time0), 2),
-        "particle_steps_per_s": round(s.n_dynamic * steps / loop), "mean_density_err": float(comp.mean()),
-        "max_density_err": float(comp.max()), "front_x": float(x[:, 0].max()),
+        "solver": "tallow",
+        "method": f"{shot.spec.solver.scheme.upper()} ({shot.spec.solver.kernel} kernel)",
+        "size": size,
+        "particles": s.n_dynamic,
+        "boundary_particles": s.n_boundary,
+        "arch": sim.arch,
+        "substeps": steps,
+        "simulated_s": round(sim.time - time0, 4),
+        "setup_s": round(setup, 2),
+        "loop_wall_s": round(loop, 2),
+        "wall_s_per_simulated_s": round(loop / (sim.time - time0), 2),
+        "particle_steps_per_s": round(s.n_dynamic * steps / loop),
+        "mean_density_err": float(comp.mean()),
+        "max_density_err": float(comp.max()),
+        "front_x": float(x[:, 0].max()),
         "profile_ms": profile_substep(sim),
     }
 
@@ -61,12 +73,23 @@ def run_dambreak(size: str, arch: str, sim_time: float | None = None) -> dict:
 # what a substep launches, by object: (method, label); methods an object lacks are skipped
 _PROFILED = {
     "grid": [("build", "neighbour build + density"), ("reorder", "cell-order sort")],
-    "scheme": [("pressure", "pressure"), ("accelerations", "forces"), ("forces", "forces"),
-               ("residual", "pressure solve: residual"), ("correct", "pressure solve: correct"),
-               ("reset", "pressure solve: reset"), ("integrate_velocity", "integrate"),
-               ("integrate_position", "integrate"), ("_measure", "measure")],
-    "term": [("begin_substep", "{} (begin)"), ("after_density", "{} (after density)"),
-             ("after_velocity", "{} (after velocity)"), ("end_substep", "{} (end)")],
+    "scheme": [
+        ("pressure", "pressure"),
+        ("accelerations", "forces"),
+        ("forces", "forces"),
+        ("residual", "pressure solve: residual"),
+        ("correct", "pressure solve: correct"),
+        ("reset", "pressure solve: reset"),
+        ("integrate_velocity", "integrate"),
+        ("integrate_position", "integrate"),
+        ("_measure", "measure"),
+    ],
+    "term": [
+        ("begin_substep", "{} (begin)"),
+        ("after_density", "{} (after density)"),
+        ("after_velocity", "{} (after velocity)"),
+        ("end_substep", "{} (end)"),
+    ],
 }
 
 
@@ -138,10 +161,23 @@ def run_cli(args) -> int:
             from .peer import run_splishsplash
         except ImportError:
             raise BadInput("bench --peer splishsplash: the peer runner is not in this build") from None
-        rows += [run_splishsplash(s.removesuffix("-dfsph"), sim_time or SIZES[s][1]) for s in sizes
-                 if s.endswith("-dfsph")]
-    cols = ["solver", "method", "size", "particles", "substeps", "simulated_s", "loop_wall_s",
-            "wall_s_per_simulated_s", "particle_steps_per_s", "mean_density_err", "max_density_err", "front_x"]
+        rows += [
+            run_splishsplash(s.removesuffix("-dfsph"), sim_time or SIZES[s][1]) for s in sizes if s.endswith("-dfsph")
+        ]
+    cols = [
+        "solver",
+        "method",
+        "size",
+        "particles",
+        "substeps",
+        "simulated_s",
+        "loop_wall_s",
+        "wall_s_per_simulated_s",
+        "particle_steps_per_s",
+        "mean_density_err",
+        "max_density_err",
+        "front_x",
+    ]
     print(" | ".join(cols))
     for r in rows:
         print(" | ".join(_fmt(r.get(c)) for c in cols))

@@ -19,8 +19,8 @@ def thermal_cost(shot_path: str, frames: int = 24, arch: str = "cpu", skip: int 
     import taichi as ti
 
     from solver import runtime
-    from solver.simulate import Simulation
     from solver.parts import Role
+    from solver.simulate import Simulation
 
     runtime.init(arch)
     sim = Simulation(load_shot(shot_path), arch)
@@ -36,6 +36,7 @@ def thermal_cost(shot_path: str, frames: int = 24, arch: str = "cpu", skip: int 
             inner(dt)
             ti.sync()
             spent[term.name] += time.perf_counter() - t0
+
         setattr(term, hook, wrapper)
 
     fps = sim.shot.spec.shot.fps
@@ -52,9 +53,15 @@ def thermal_cost(shot_path: str, frames: int = 24, arch: str = "cpu", skip: int 
     total = time.perf_counter() - start
     heat = sum(spent.values())
     n = sim.substeps - steps0
-    return {"shot": shot_path, "substeps": n, "particles": sim.state.n, "ms_per_substep": round(1e3 * total / n, 3),
-            "heat_ms_per_substep": round(1e3 * heat / n, 3), "heat_share": round(heat / total, 4),
-            "by_term_ms": {k: round(1e3 * v / n, 3) for k, v in spent.items()}}
+    return {
+        "shot": shot_path,
+        "substeps": n,
+        "particles": sim.state.n,
+        "ms_per_substep": round(1e3 * total / n, 3),
+        "heat_ms_per_substep": round(1e3 * heat / n, 3),
+        "heat_share": round(heat / total, 4),
+        "by_term_ms": {k: round(1e3 * v / n, 3) for k, v in spent.items()},
+    }
 
 
 if __name__ == "__main__":  # python -m pipeline.bench.thermal_cost shots/candle.toml [frames [skip]]
@@ -65,5 +72,9 @@ if __name__ == "__main__":  # python -m pipeline.bench.thermal_cost shots/candle
     if argv[:1] == ["cost"]:
         argv = argv[1:]
     if argv:  # SHOT [FRAMES [SKIP]]
-        print(json.dumps(thermal_cost(argv[0], int(argv[1]) if len(argv) > 1 else 24,
-                                      skip=int(argv[2]) if len(argv) > 2 else 1), indent=2))
+        print(
+            json.dumps(
+                thermal_cost(argv[0], int(argv[1]) if len(argv) > 1 else 24, skip=int(argv[2]) if len(argv) > 2 else 1),
+                indent=2,
+            )
+        )

@@ -25,7 +25,7 @@ class Frame:
             raise CacheError(f"{path}: not a readable frame ({exc})") from None
         self._cache: dict[str, np.ndarray] = {}
 
-    def __enter__(self) -> "Frame":
+    def __enter__(self) -> Frame:
         return self
 
     def __exit__(self, *exc) -> None:

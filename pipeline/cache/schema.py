@@ -43,7 +43,7 @@ class Attribute:
         return d
 
     @staticmethod
-    def from_json(d: dict) -> "Attribute":
+    def from_json(d: dict) -> Attribute:
         return Attribute(d["name"], d["dtype"], tuple(d["shape"]), d["unit"], d["description"])
 
     def check(self, array: np.ndarray, count: int) -> None:
@@ -106,14 +106,22 @@ class Manifest:
         }
 
     @staticmethod
-    def from_json(d: dict) -> "Manifest":
+    def from_json(d: dict) -> Manifest:
         if d.get("schema_version") != SCHEMA_VERSION:
             raise ValueError(f"cache schema_version {d.get('schema_version')}, this code reads {SCHEMA_VERSION}")
         return Manifest(
-            shot_name=d["shot"]["name"], shot_hash=d["shot"]["hash"], code_version=d["code_version"],
-            fps=float(d["fps"]), frame_start=int(d["frame_range"][0]), frame_end=int(d["frame_range"][1]),
-            attributes=tuple(Attribute.from_json(a) for a in d["attributes"]), solver=d["solver"],
-            objects=d["objects"], units=d["units"], up_axis=d["up_axis"], status=d["status"],
+            shot_name=d["shot"]["name"],
+            shot_hash=d["shot"]["hash"],
+            code_version=d["code_version"],
+            fps=float(d["fps"]),
+            frame_start=int(d["frame_range"][0]),
+            frame_end=int(d["frame_range"][1]),
+            attributes=tuple(Attribute.from_json(a) for a in d["attributes"]),
+            solver=d["solver"],
+            objects=d["objects"],
+            units=d["units"],
+            up_axis=d["up_axis"],
+            status=d["status"],
             stats=d.get("stats", {}),
         )
 

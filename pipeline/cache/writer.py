@@ -58,7 +58,8 @@ class CacheWriter:
             if old_hash != manifest.shot_hash and not overwrite:
                 raise CacheError(
                     f"{self.folder}: holds a run of another shot version (hash {str(old_hash)[:12]}, this shot "
-                    f"{manifest.shot_hash[:12]}); use --overwrite to replace it or choose another --out")
+                    f"{manifest.shot_hash[:12]}); use --overwrite to replace it or choose another --out"
+                )
             if not resume:
                 self._clear()
         elif resume:
@@ -78,8 +79,9 @@ class CacheWriter:
     def write_frame(self, frame: int, arrays: dict[str, np.ndarray], meta: dict | None = None) -> Path:
         """Check every attribute against the contract, then write the frame atomically."""
         if not self.manifest.frame_start <= frame <= self.manifest.frame_end:
-            raise CacheError(f"frame {frame} outside the run's range "
-                             f"{self.manifest.frame_start}..{self.manifest.frame_end}")
+            raise CacheError(
+                f"frame {frame} outside the run's range {self.manifest.frame_start}..{self.manifest.frame_end}"
+            )
         count = len(arrays["id"])
         names = {a.name for a in self.manifest.attributes}
         if set(arrays) != names:

@@ -1,15 +1,15 @@
 """The shot's [export] section. Owned by the exporters; read by render/export only.
 
-    [export.usd]
-    layout = "auto"            # auto | single | clips
-    single_max_mb = 1024       # auto: one .usdc up to this estimated size, value clips above
-    primvars = ["temperature", "temperature_c", "phase", "split_level"]
-    colliders = true           # collider meshes rebuilt from [[colliders]] shapes
+[export.usd]
+layout = "auto"            # auto | single | clips
+single_max_mb = 1024       # auto: one .usdc up to this estimated size, value clips above
+primvars = ["temperature", "temperature_c", "phase", "split_level"]
+colliders = true           # collider meshes rebuilt from [[colliders]] shapes
 
-    [export.vdb]
-    voxel_size = 0.004         # m; default: the finest object spacing
-    python = "/usr/bin/python3"  # interpreter that has pyopenvdb (Debian python3-openvdb)
-    grids = ["density", "temperature", "vel"]
+[export.vdb]
+voxel_size = 0.004         # m; default: the finest object spacing
+python = "/usr/bin/python3"  # interpreter that has pyopenvdb (Debian python3-openvdb)
+grids = ["density", "temperature", "vel"]
 """
 
 from __future__ import annotations
@@ -52,7 +52,10 @@ class VdbSpec(_Spec):
     voxel_size: Annotated[float, Field(gt=0)] | None = None  # m; None: the finest object spacing
     python: Annotated[str, Field(min_length=1)] = "/usr/bin/python3"  # interpreter that has pyopenvdb
     grids: Annotated[tuple[Literal["density", "temperature", "vel"], ...], Field(min_length=1)] = (
-        "density", "temperature", "vel")
+        "density",
+        "temperature",
+        "vel",
+    )
 
     @field_validator("grids")
     @classmethod

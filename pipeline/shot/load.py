@@ -16,6 +16,9 @@ from pydantic import BaseModel, ValidationError
 from .errors import ShotError, ShotProblem
 from .model import Material, MaterialOverrides, ObjectSpec, Shot
 
+if typing.TYPE_CHECKING:  # numpy is imported where it is used: `tallow check` stays light
+    import numpy as np
+
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb")
 MATERIALS_FILE = Path(__file__).with_name("materials.toml")
 MAX_PARTICLES = 50_000_000
@@ -74,8 +77,7 @@ def load_shot(path: str | Path) -> LoadedShot:
     _check_placement(path, spec, problems)
     if problems:
         raise ShotError(problems)
-    return LoadedShot(path=path.resolve(), spec=spec, materials=materials, assets=assets,
-                      hash=_hash(spec, assets))
+    return LoadedShot(path=path.resolve(), spec=spec, materials=materials, assets=assets, hash=_hash(spec, assets))
 
 
 # ---------------------------------------------------------------- cross-checks
@@ -84,15 +86,17 @@ def _materials(path: Path, spec: Shot, problems: list[ShotProblem]) -> dict[str,
     out: dict[str, Material] = {}
     for i, obj in enumerate(spec.objects):
         if obj.material not in presets:
-            problems.append(ShotProblem(path, f"objects[{i}].material",
-                                        f"one of {sorted(presets)}", repr(obj.material)))
+            problems.append(
+                ShotProblem(path, f"objects[{i}].material", f"one of {sorted(presets)}", repr(obj.material))
+            )
             continue
         try:
             out[obj.name] = resolve_material(obj.material, obj.material_overrides)
         except ValidationError as exc:
             for e in exc.errors():
-                problems.append(ShotProblem(path, f"objects[{i}].material_overrides",
-                                            e["msg"].removeprefix("Value error, ")))
+                problems.append(
+                    ShotProblem(path, f"objects[{i}].material_overrides", e["msg"].removeprefix("Value error, "))
+                )
     return out
 
 
@@ -105,11 +109,11 @@ def _assets(path: Path, spec: Shot, problems: list[ShotProblem]) -> dict[str, Pa
             key = f"{section}[{i}].shape.path"
             p = (path.parent / item.shape.path).resolve()
             if p.suffix.lower() not in MESH_SUFFIXES:
-                problems.append(ShotProblem(path, key, f"a mesh file ending in {MESH_SUFFIXES}",
-                                            repr(item.shape.path)))
+                problems.append(ShotProblem(path, key, f"a mesh file ending in {MESH_SUFFIXES}", repr(item.shape.path)))
             elif not p.is_file():
-                problems.append(ShotProblem(path, key, f"an existing file relative to the shot ({p})",
-                                            repr(item.shape.path)))
+                problems.append(
+                    ShotProblem(path, key, f"an existing file relative to the shot ({p})", repr(item.shape.path))
+                )
             else:
                 assets[key] = p
     return assets
@@ -145,7 +149,7 @@ def shape_bounds(shape) -> tuple[tuple[float, float, float], tuple[float, float,
     return None
 
 
-def plane_frame(shape) -> "np.ndarray":
+def plane_frame(shape) -> np.ndarray:
     """Columns: the plane's local x, y (= normal) and z axes in world space, then rotate_deg."""
     import numpy as np
 
@@ -157,7 +161,7 @@ def plane_frame(shape) -> "np.ndarray":
     return rotation_matrix(shape.rotate_deg) @ np.stack([tx, n, tz], axis=1)
 
 
-def rotation_matrix(rotate_deg) -> "np.ndarray":
+def rotation_matrix(rotate_deg) -> np.ndarray:
     """XYZ Euler angles in degrees -> rotation matrix R = Rz Ry Rx."""
     import numpy as np
 
@@ -173,8 +177,11 @@ def _check_names(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
     for section, items in (("objects", spec.objects), ("colliders", spec.colliders)):
         for i, item in enumerate(items):
             if item.name in seen:
-                problems.append(ShotProblem(path, f"{section}[{i}].name",
-                                            "a name unique among objects and colliders", repr(item.name)))
+                problems.append(
+                    ShotProblem(
+                        path, f"{section}[{i}].name", "a name unique among objects and colliders", repr(item.name)
+                    )
+                )
             seen.add(item.name)
 
 
@@ -187,14 +194,19 @@ def _check_placement(path: Path, spec: Shot, problems: list[ShotProblem]) -> Non
             continue
         lo, hi = b
         if any(lo[a] < dmin[a] - 1e-9 or hi[a] > dmax[a] + 1e-9 for a in range(3)):
-            problems.append(ShotProblem(
-                path, f"objects[{i}].shape",
-                f"an object inside the domain {list(dmin)}..{list(dmax)}",
-                f"bounds {[round(float(v), 6) for v in lo]}..{[round(float(v), 6) for v in hi]}"))
-        estimate += math.prod(h - l for l, h in zip(lo, hi)) / obj.spacing ** 3
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"objects[{i}].shape",
+                    f"an object inside the domain {list(dmin)}..{list(dmax)}",
+                    f"bounds {[round(float(v), 6) for v in lo]}..{[round(float(v), 6) for v in hi]}",
+                )
+            )
+        estimate += math.prod(h - l for l, h in zip(lo, hi)) / obj.spacing**3
     if estimate > MAX_PARTICLES:
-        problems.append(ShotProblem(path, "objects", f"at most {MAX_PARTICLES:,} particles in all",
-                                    f"about {int(estimate):,}"))
+        problems.append(
+            ShotProblem(path, "objects", f"at most {MAX_PARTICLES:,} particles in all", f"about {int(estimate):,}")
+        )
 
 
 def _hash(spec: Shot, assets: dict[str, Path]) -> str:
@@ -218,8 +230,14 @@ def _tuplify(value):
 def _root_causes(errors: list[dict]) -> list[dict]:
     """Drop a container's 'too short' error when its items failed (pydantic reports both)."""
     locs = [tuple(e["loc"]) for e in errors]
-    return [e for e in errors if not (e["type"] == "too_short" and any(
-        len(other) > len(e["loc"]) and other[:len(e["loc"])] == tuple(e["loc"]) for other in locs))]
+    return [
+        e
+        for e in errors
+        if not (
+            e["type"] == "too_short"
+            and any(len(other) > len(e["loc"]) and other[: len(e["loc"])] == tuple(e["loc"]) for other in locs)
+        )
+    ]
 
 
 _SHAPE_TAGS = {"box", "sphere", "cylinder", "plane", "mesh"}

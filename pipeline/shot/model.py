@@ -6,17 +6,16 @@ Every section forbids unknown keys. Terms are switched on by their table's prese
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
-
-
 
 from .base import PositiveFloat, Spec, Vec3
 from .export import ExportSpec
 from .render import RenderSpec
-from .shapes import BoxShape, CylinderShape, MeshShape, PlaneShape, Shape, SphereShape
+from .shapes import BoxShape, CylinderShape, MeshShape, PlaneShape, Shape, SphereShape  # noqa: F401 (re-exported)
 from .terms import TERMS
+
 
 # ---------------------------------------------------------------- [shot]
 class ShotSection(Spec):
@@ -80,7 +79,7 @@ class Material(Spec):
         return v
 
     @model_validator(mode="after")
-    def _points(self) -> "Material":
+    def _points(self) -> Material:
         if self.flash_point_c <= self.melting_point_c:
             raise ValueError("flash_point_c above melting_point_c")
         return self
@@ -97,6 +96,7 @@ class ObjectSpec(Spec):
         if v.type == "plane":
             raise ValueError("a shape with volume (box, sphere, cylinder, mesh); planes are for colliders")
         return v
+
     material: str
     material_overrides: MaterialOverrides = MaterialOverrides()
     spacing: Annotated[float, Field(gt=0, le=1.0)]
@@ -125,7 +125,7 @@ class DomainSpec(Spec):
     periodic: tuple[bool, bool, bool] = (False, False, False)  # periodic axes have no walls
 
     @model_validator(mode="after")
-    def _ordered(self) -> "DomainSpec":
+    def _ordered(self) -> DomainSpec:
         if any(b <= a for a, b in zip(self.min, self.max)):
             raise ValueError("domain with max > min on every axis")
         return self
@@ -143,7 +143,9 @@ class DfsphParams(Spec):
     """Divergence-free SPH (Bender & Koschier 2015, 2017): two implicit pressure solvers per step."""
 
     max_density_error: Annotated[float, Field(gt=0, le=0.1)] = 0.0005  # mean |rho/rho0 - 1| of the density solve
-    max_divergence_error: Annotated[float, Field(gt=0, le=1.0)] = 0.001  # mean |drho/dt| dt / rho0 of the divergence solve
+    max_divergence_error: Annotated[float, Field(gt=0, le=1.0)] = (
+        0.001  # mean |drho/dt| dt / rho0 of the divergence solve
+    )
     min_iterations: Annotated[int, Field(ge=1, le=100)] = 2  # density solve (SPlisHSPlasH: 2)
     min_divergence_iterations: Annotated[int, Field(ge=1, le=100)] = 1  # divergence solve (SPlisHSPlasH: 1)
     max_iterations: Annotated[int, Field(ge=1, le=10000)] = 100
@@ -173,7 +175,7 @@ class SolverSection(Spec):
     dfsph: DfsphParams = DfsphParams()
 
     @model_validator(mode="after")
-    def _dt(self) -> "SolverSection":
+    def _dt(self) -> SolverSection:
         if self.dt_min >= self.dt_max:
             raise ValueError("dt_min below dt_max")
         return self
@@ -186,8 +188,11 @@ class _TermsBase(Spec):
 
 # [terms]: one optional table per term of the registry, each term's own parameter model
 TermsSection = create_model(
-    "TermsSection", __base__=_TermsBase, __doc__="A term is on when its [terms.<id>] table is present.",
-    **{name: (entry.params | None, None) for name, entry in TERMS.items()})
+    "TermsSection",
+    __base__=_TermsBase,
+    __doc__="A term is on when its [terms.<id>] table is present.",
+    **{name: (entry.params | None, None) for name, entry in TERMS.items()},
+)
 
 
 # ---------------------------------------------------------------- heat sources
@@ -219,7 +224,7 @@ class Shot(Spec):
     export: ExportSpec = ExportSpec()
 
     @model_validator(mode="after")
-    def _heat(self) -> "Shot":
+    def _heat(self) -> Shot:
         names = [h.name for h in self.heat_sources]
         if len(set(names)) != len(names):
             raise ValueError("heat_sources with unique names")

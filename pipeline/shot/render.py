@@ -99,7 +99,9 @@ class SmoothingSpec(_Spec):
     iterations: Annotated[int, Field(ge=0, le=32)] = 1  # the narrow-range filter is made for one pass
     radius: Positive = 2.5  # filter radius in particle radii (world space, projected per pixel)
     max_radius_px: Annotated[int, Field(ge=1, le=64)] = 12
-    max_taps: Annotated[int, Field(ge=1, le=64)] = 12  # taps per side; wider kernels sample every n-th pixel (fast, but a 1-pass stride shows a checker)
+    max_taps: Annotated[int, Field(ge=1, le=64)] = (
+        12  # taps per side; wider kernels sample every n-th pixel (fast, but a 1-pass stride shows a checker)
+    )
     bilateral_sigma: Positive = 1.0  # depth sigma, particle radii
     range_delta: Positive = 2.0  # narrow-range delta (particle radii): samples nearer than z - delta are dropped
     range_mu: Positive = 0.5  # narrow-range mu (particle radii): samples farther than z + delta count as z + mu
@@ -171,7 +173,7 @@ class RenderSpec(_Spec):
     output: OutputSpec = OutputSpec()
 
     @model_validator(mode="after")
-    def _unique_light_names(self) -> "RenderSpec":
+    def _unique_light_names(self) -> RenderSpec:
         names = [light.name for light in self.lights]
         if len(set(names)) != len(names):
             raise ValueError("light names unique within [[render.lights]]")

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 
 from .base import PositiveFloat, Spec, Vec3
+
 
 class _Shape(Spec):
     rotate_deg: Vec3 = (0.0, 0.0, 0.0)  # XYZ Euler, about the shape's centre
@@ -18,7 +19,7 @@ class BoxShape(_Shape):
     max: Vec3
 
     @model_validator(mode="after")
-    def _ordered(self) -> "BoxShape":
+    def _ordered(self) -> BoxShape:
         if any(b <= a for a, b in zip(self.min, self.max)):
             raise ValueError("box with max > min on every axis")
         return self
@@ -62,4 +63,4 @@ class MeshShape(_Shape):
     translate: Vec3 = (0.0, 0.0, 0.0)
 
 
-Shape = Annotated[Union[BoxShape, SphereShape, CylinderShape, PlaneShape, MeshShape], Field(discriminator="type")]
+Shape = Annotated[BoxShape | SphereShape | CylinderShape | PlaneShape | MeshShape, Field(discriminator="type")]

@@ -27,7 +27,9 @@ def run_cli(args) -> int:
     else:
         print(f"{'case':14s} {'metric':48s} {'error':>10s} {'tol':>7s} {'pass':>5s} {'particles':>9s} {'wall s':>7s}")
         for r in results:
-            print(f"{r.case:14s} {r.metric[:48]:48s} {r.error:10.4g} {r.tolerance:7.3g} {str(r.passed):>5s} "
-                  f"{r.particles:9d} {r.wall_s:7.1f}")
+            print(
+                f"{r.case:14s} {r.metric[:48]:48s} {r.error:10.4g} {r.tolerance:7.3g} {str(r.passed):>5s} "
+                f"{r.particles:9d} {r.wall_s:7.1f}"
+            )
             print(f"{'':14s} {r.details}")
     return 0 if all(r.passed for r in results) else 1

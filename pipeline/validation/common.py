@@ -27,7 +27,8 @@ class CaseResult:
     def public(self) -> dict:
         d = asdict(self)
         return {k: d[k] for k in ("case", "metric", "error", "tolerance", "passed", "particles", "wall_s")} | {
-            "details": self.details}
+            "details": self.details
+        }
 
 
 def _shot(text: str):
@@ -47,5 +48,8 @@ def _liquid(sim):
     s = sim.state
     phase = s.phase.to_numpy()[: s.n]
     mask = phase == 1
-    return {"position": s.position.to_numpy()[: s.n][mask], "velocity": s.velocity.to_numpy()[: s.n][mask],
-            "density": s.density.to_numpy()[: s.n][mask]}
+    return {
+        "position": s.position.to_numpy()[: s.n][mask],
+        "velocity": s.velocity.to_numpy()[: s.n][mask],
+        "density": s.density.to_numpy()[: s.n][mask],
+    }

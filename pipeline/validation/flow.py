@@ -14,7 +14,7 @@ import numpy as np
 
 from pipeline.shot import load_shot
 
-from .common import G, ROOT, CaseResult, _liquid, _simulation
+from .common import ROOT, CaseResult, G, _liquid, _simulation
 
 
 # ---------------------------------------------------------------- hydrostatic column
@@ -56,21 +56,39 @@ def hydrostatic(quick: bool, arch: str) -> CaseResult:
         if k > n_windows // 2:  # settled half
             comp.append(float(np.mean(np.maximum(liq["density"] / rho0 - 1, 0))))
         x = liq["position"]
-        leaks = max(leaks, int(np.count_nonzero((x[:, 0] < -0.1) | (x[:, 0] > 0.1) | (x[:, 2] < -0.1)
-                                                | (x[:, 2] > 0.1) | (x[:, 1] < 0.0))))
+        leaks = max(
+            leaks,
+            int(
+                np.count_nonzero(
+                    (x[:, 0] < -0.1) | (x[:, 0] > 0.1) | (x[:, 2] < -0.1) | (x[:, 2] > 0.1) | (x[:, 1] < 0.0)
+                )
+            ),
+        )
         samples += 1
     # pressure against p = ρ0 g (H − y) (reported)
-    p = sim.state.pressure.to_numpy()[sim.state.n_boundary: sim.state.n]
-    y = sim.state.position.to_numpy()[sim.state.n_boundary: sim.state.n, 1]
+    p = sim.state.pressure.to_numpy()[sim.state.n_boundary : sim.state.n]
+    y = sim.state.position.to_numpy()[sim.state.n_boundary : sim.state.n, 1]
     height = float(y.max() + s / 2)
     ref = rho0 * G * (height - y)
     p_err = float(np.linalg.norm(p - ref) / np.linalg.norm(ref))
     err = float(np.mean(comp))
-    return CaseResult("hydrostatic", "mean compression after settling", err, 0.01, err <= 0.01 and leaks == 0,
-                      len(y), round(time.perf_counter() - t0, 2),
-                      {"leaked_particles": leaks, "pressure_rel_l2": round(p_err, 4),
-                       "max_compression": float(np.max(np.maximum(sim.state.density.to_numpy()[sim.state.n_boundary:sim.state.n] / rho0 - 1, 0))),
-                       "spacing": s})
+    return CaseResult(
+        "hydrostatic",
+        "mean compression after settling",
+        err,
+        0.01,
+        err <= 0.01 and leaks == 0,
+        len(y),
+        round(time.perf_counter() - t0, 2),
+        {
+            "leaked_particles": leaks,
+            "pressure_rel_l2": round(p_err, 4),
+            "max_compression": float(
+                np.max(np.maximum(sim.state.density.to_numpy()[sim.state.n_boundary : sim.state.n] / rho0 - 1, 0))
+            ),
+            "spacing": s,
+        },
+    )
 
 
 # ---------------------------------------------------------------- Poiseuille start-up
@@ -78,12 +96,26 @@ def poiseuille_reference(y, t, L=1e-3, nu=1e-6, F=2e-4, terms=200):
     u = F / (2 * nu) * y * (L - y)
     for n in range(terms):
         k = 2 * n + 1
-        u -= 4 * F * L**2 / (nu * math.pi**3 * k**3) * np.sin(k * math.pi * y / L) * math.exp(-k * k * math.pi**2 * nu * t / L**2)
+        u -= (
+            4
+            * F
+            * L**2
+            / (nu * math.pi**3 * k**3)
+            * np.sin(k * math.pi * y / L)
+            * math.exp(-k * k * math.pi**2 * nu * t / L**2)
+        )
     return u
 
 
-def poiseuille(quick: bool, arch: str, laplacian: str = "morris", nu: float = 1e-6, kernel: str = "cubic",
-               method: str = "explicit", times: tuple | None = None) -> CaseResult:
+def poiseuille(
+    quick: bool,
+    arch: str,
+    laplacian: str = "morris",
+    nu: float = 1e-6,
+    kernel: str = "cubic",
+    method: str = "explicit",
+    times: tuple | None = None,
+) -> CaseResult:
     """Morris, Fox & Zhu 1997 start-up flow between plates: relative L2 of u(y, t) ≤ 2 %."""
     L, F = 1e-3, 2e-4 * (nu / 1e-6)
     n = 16 if quick else 30
@@ -135,20 +167,48 @@ laplacian = "{laplacian}"
     extra = {}
     visc = next(t for t in sim.terms if t.name == "viscosity")
     if hasattr(visc, "cg_stats"):
-        extra = {"cg": dict(visc.cg_stats), "substeps": sim.substeps,
-                 "dt_over_explicit_limit": round(sim.time / max(sim.substeps, 1) / visc.explicit_limit(), 2)}
-    return CaseResult(name, "max relative L2 of u(y,t)", err, 0.02, err <= 0.02, sim.state.n_dynamic,
-                      round(time.perf_counter() - t0, 2), {k: round(v, 5) for k, v in errors.items()} | {
-                          "laplacian": laplacian, "kernel": kernel, "layers": n, "method": method} | extra)
+        extra = {
+            "cg": dict(visc.cg_stats),
+            "substeps": sim.substeps,
+            "dt_over_explicit_limit": round(sim.time / max(sim.substeps, 1) / visc.explicit_limit(), 2),
+        }
+    return CaseResult(
+        name,
+        "max relative L2 of u(y,t)",
+        err,
+        0.02,
+        err <= 0.02,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {k: round(v, 5) for k, v in errors.items()}
+        | {"laplacian": laplacian, "kernel": kernel, "layers": n, "method": method}
+        | extra,
+    )
 
 
 # ---------------------------------------------------------------- dam break
-MARTIN_MOYCE = [(0.832, 1.217), (1.219, 1.474), (1.997, 2.292), (2.547, 2.995), (3.345, 4.134),
-                (4.034, 4.944), (4.418, 5.881), (5.091, 6.980), (5.685, 7.945), (6.306, 8.966)]
+MARTIN_MOYCE = [
+    (0.832, 1.217),
+    (1.219, 1.474),
+    (1.997, 2.292),
+    (2.547, 2.995),
+    (3.345, 4.134),
+    (4.034, 4.944),
+    (4.418, 5.881),
+    (5.091, 6.980),
+    (5.685, 7.945),
+    (6.306, 8.966),
+]
 
 
-def dambreak_shot(spacing: float, frames: int, name: str = "dambreak", xsph: float = 0.05, kernel: str = "cubic",
-                  tank_end: float = 0.8) -> str:
+def dambreak_shot(
+    spacing: float,
+    frames: int,
+    name: str = "dambreak",
+    xsph: float = 0.05,
+    kernel: str = "cubic",
+    tank_end: float = 0.8,
+) -> str:
     return f"""
 [shot]
 name = "{name}"
@@ -192,8 +252,16 @@ def dambreak(quick: bool, arch: str) -> CaseResult:
         zs.append(float((x.max() + s / 2 + 0.8) / a))
     rel = {f"T={T}": (float(np.interp(T, ts, zs)) - Z) / Z for T, Z in MARTIN_MOYCE if T <= ts[-1]}
     err = max(abs(v) for v in rel.values())
-    return CaseResult("dambreak", "max |Z − Z_MM| / Z_MM for T ≤ 3", err, 0.05, err <= 0.05, sim.state.n_dynamic,
-                      round(time.perf_counter() - t0, 2), {k: round(v, 4) for k, v in rel.items()} | {"spacing": s})
+    return CaseResult(
+        "dambreak",
+        "max |Z − Z_MM| / Z_MM for T ≤ 3",
+        err,
+        0.05,
+        err <= 0.05,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {k: round(v, 4) for k, v in rel.items()} | {"spacing": s},
+    )
 
 
 # ---------------------------------------------------------------- stickiness (seed figs. 27-29)
@@ -221,17 +289,26 @@ def stickiness(quick: bool, arch: str) -> CaseResult:
     increasing = travel[0.2] < travel[0.5] < travel[0.8]
     ratio = travel[0.2] / travel[0.8] if travel[0.8] > 0 else 1.0
     passed = increasing and airborne[0.2] == 0
-    return CaseResult("stickiness", "travel(0.2)/travel(0.8) (must rise strictly with alpha)", ratio, 1.0, passed,
-                      particles, round(time.perf_counter() - t0, 2),
-                      {"travel_m": {str(k): round(v, 5) for k, v in travel.items()},
-                       "airborne_at": {str(k): v for k, v in airborne.items()}, "duration_s": duration})
+    return CaseResult(
+        "stickiness",
+        "travel(0.2)/travel(0.8) (must rise strictly with alpha)",
+        ratio,
+        1.0,
+        passed,
+        particles,
+        round(time.perf_counter() - t0, 2),
+        {
+            "travel_m": {str(k): round(v, 5) for k, v in travel.items()},
+            "airborne_at": {str(k): v for k, v in airborne.items()},
+            "duration_s": duration,
+        },
+    )
 
 
 def _airborne(sim) -> int:
     """Liquid particles with no solid and no liquid neighbour (in free flight off the surface)."""
     s, g = sim.state, sim.grid
     g.build()
-    counts = g.neighbor_count.to_numpy()[s.n_boundary: s.n]
-    phase = s.phase.to_numpy()[s.n_boundary: s.n]
+    counts = g.neighbor_count.to_numpy()[s.n_boundary : s.n]
+    phase = s.phase.to_numpy()[s.n_boundary : s.n]
     return int(np.count_nonzero((phase == 1) & (counts == 0)))
-

@@ -18,8 +18,7 @@ from .common import CaseResult, _simulation
 
 def _dynamic(sim, name: str) -> np.ndarray:
     s = sim.state
-    return getattr(s, name).to_numpy()[s.n_boundary: s.n]
-
+    return getattr(s, name).to_numpy()[s.n_boundary : s.n]
 
 
 def _budget(sim):
@@ -27,18 +26,20 @@ def _budget(sim):
 
     return sim.service(HeatBudget)
 
+
 # ---------------------------------------------------------------- Gaussian conduction (3D)
-def gaussian_reference(x: np.ndarray, centre, sigma0: float, alpha: float, t: float, amplitude: float,
-                       period: float) -> np.ndarray:
+def gaussian_reference(
+    x: np.ndarray, centre, sigma0: float, alpha: float, t: float, amplitude: float, period: float
+) -> np.ndarray:
     """T − T∞ = A (σ0² / (σ0² + 2αt))^(3/2) exp(−r² / (2(σ0² + 2αt))), summed over the periodic images."""
-    s2 = sigma0 ** 2 + 2 * alpha * t
+    s2 = sigma0**2 + 2 * alpha * t
     out = np.zeros(len(x))
     for ix in (-1, 0, 1):
         for iy in (-1, 0, 1):
             for iz in (-1, 0, 1):
                 d = x - (np.asarray(centre) + period * np.array([ix, iy, iz]))
                 out += np.exp(-np.sum(d * d, axis=1) / (2 * s2))
-    return amplitude * (sigma0 ** 2 / s2) ** 1.5 * out
+    return amplitude * (sigma0**2 / s2) ** 1.5 * out
 
 
 def _gaussian_run(per_sigma: int, arch: str, kernel: str = "cubic") -> dict:
@@ -47,7 +48,7 @@ def _gaussian_run(per_sigma: int, arch: str, kernel: str = "cubic") -> dict:
     dx = sigma0 / per_sigma
     k, rho, c = 0.21, 900.0, 2500.0
     alpha = k / (rho * c)
-    t_end = sigma0 ** 2 / (2 * alpha)  # σ² doubles: the peak falls to 35 %
+    t_end = sigma0**2 / (2 * alpha)  # σ² doubles: the peak falls to 35 %
     t_inf, amp = 20.0 + CELSIUS, 10.0
     text = f"""
 [shot]
@@ -88,9 +89,15 @@ sound_speed = 1.0e-6
     ref = gaussian_reference(x, centre, sigma0, alpha, t_end, amp, box)
     err = float(np.linalg.norm((t - t_inf) - ref) / np.linalg.norm(ref))
     drift = _budget(sim).energy() - e0
-    return {"spacing": dx, "per_sigma": per_sigma, "particles": sim.state.n_dynamic, "substeps": steps,
-            "rel_l2": err, "energy_drift_rel_excess": abs(drift) / excess0,
-            "energy_drift_rel_total": abs(drift) / absolute0}
+    return {
+        "spacing": dx,
+        "per_sigma": per_sigma,
+        "particles": sim.state.n_dynamic,
+        "substeps": steps,
+        "rel_l2": err,
+        "energy_drift_rel_excess": abs(drift) / excess0,
+        "energy_drift_rel_total": abs(drift) / absolute0,
+    }
 
 
 def gaussian_conduction(quick: bool, arch: str, kernel: str = "cubic") -> CaseResult:
@@ -99,20 +106,39 @@ def gaussian_conduction(quick: bool, arch: str, kernel: str = "cubic") -> CaseRe
     resolutions = (2, 3) if quick else (2, 3, 4, 6)
     runs = [_gaussian_run(n, arch, kernel) for n in resolutions]
     test = runs[-1]
-    orders = [math.log(a["rel_l2"] / b["rel_l2"]) / math.log(a["spacing"] / b["spacing"])
-              for a, b in zip(runs, runs[1:])]
+    orders = [
+        math.log(a["rel_l2"] / b["rel_l2"]) / math.log(a["spacing"] / b["spacing"]) for a, b in zip(runs, runs[1:])
+    ]
     drift = max(r["energy_drift_rel_excess"] for r in runs)
     falls = all(b["rel_l2"] < a["rel_l2"] for a, b in zip(runs, runs[1:]))
     passed = test["rel_l2"] <= 0.01 and drift <= 1e-5 and falls
-    return CaseResult("gaussian_conduction", "relative L2 of T − T∞ at the finest h", test["rel_l2"], 0.01, passed,
-                      test["particles"], round(time.perf_counter() - t0, 2),
-                      {"runs": [{k: (round(v, 7) if isinstance(v, float) else v) for k, v in r.items()} for r in runs],
-                       "orders": [round(o, 3) for o in orders], "max_energy_drift": drift, "kernel": kernel})
+    return CaseResult(
+        "gaussian_conduction",
+        "relative L2 of T − T∞ at the finest h",
+        test["rel_l2"],
+        0.01,
+        passed,
+        test["particles"],
+        round(time.perf_counter() - t0, 2),
+        {
+            "runs": [{k: (round(v, 7) if isinstance(v, float) else v) for k, v in r.items()} for r in runs],
+            "orders": [round(o, 3) for o in orders],
+            "max_energy_drift": drift,
+            "kernel": kernel,
+        },
+    )
 
 
 # ---------------------------------------------------------------- one-phase Stefan problem
-STEFAN_TABLE = [(0.01, 0.0706), (0.05, 0.1568), (0.1, 0.2200), (0.2, 0.3064), (0.5, 0.4648), (1.0, 0.6201),
-                (2.0, 0.8006)]
+STEFAN_TABLE = [
+    (0.01, 0.0706),
+    (0.05, 0.1568),
+    (0.1, 0.2200),
+    (0.2, 0.3064),
+    (0.5, 0.4648),
+    (1.0, 0.6201),
+    (2.0, 0.8006),
+]
 
 
 def stefan_lambda(st: float) -> float:
@@ -190,22 +216,42 @@ def stefan(quick: bool, arch: str, latent_heat: bool = True) -> CaseResult:
             frac = np.clip(_dynamic(sim, "enthalpy") / lat, 0.0, 1.0)  # liquid fraction (1 where molten)
         else:  # the seed's model: a particle is molten once its phase has switched
             frac = (_dynamic(sim, "phase") == 1).astype(float)
-        s = float(frac.sum() * dx ** 3 / cross) - x_face  # melted thickness from x = 0, plus x = 0 − x_face
+        s = float(frac.sum() * dx**3 / cross) - x_face  # melted thickness from x = 0, plus x = 0 − x_face
         ref = 2 * lam * math.sqrt(alpha * t)
         fronts[f"t={t:g}"] = {"front_mm": round(s * 1e3, 4), "exact_mm": round(ref * 1e3, 4)}
         errors[f"t={t:g}"] = (s - ref) / ref
     err = max(abs(v) for v in errors.values())
-    return CaseResult("stefan" if latent_heat else "stefan_no_latent", "max |s − s_exact| / s_exact at 60 s, 600 s",
-                      err, 0.03, err <= 0.03, sim.state.n_dynamic, round(time.perf_counter() - t0, 2),
-                      {"fronts": fronts, "rel_errors": {k: round(v, 5) for k, v in errors.items()}, "stefan_number": st,
-                       "lambda": lam, "spacing": dx, "substeps": sim.substeps, "face_x_mm": x_face * 1e3})
+    return CaseResult(
+        "stefan" if latent_heat else "stefan_no_latent",
+        "max |s − s_exact| / s_exact at 60 s, 600 s",
+        err,
+        0.03,
+        err <= 0.03,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {
+            "fronts": fronts,
+            "rel_errors": {k: round(v, 5) for k, v in errors.items()},
+            "stefan_number": st,
+            "lambda": lam,
+            "spacing": dx,
+            "substeps": sim.substeps,
+            "face_x_mm": x_face * 1e3,
+        },
+    )
 
 
 # ---------------------------------------------------------------- lumped radiative cooling
 def radiative_time(temp: float, t0: float, t_inf: float, k: float) -> float:
     """t(T) of m c dT/dt = −ε σ A (T⁴ − T∞⁴), k = ε σ A / (m c) (docs/validation.md)."""
-    return 1.0 / (4 * k * t_inf ** 3) * (math.log((t0 - t_inf) * (temp + t_inf) / ((t0 + t_inf) * (temp - t_inf)))
-                                         + 2 * (math.atan(temp / t_inf) - math.atan(t0 / t_inf)))
+    return (
+        1.0
+        / (4 * k * t_inf**3)
+        * (
+            math.log((t0 - t_inf) * (temp + t_inf) / ((t0 + t_inf) * (temp - t_inf)))
+            + 2 * (math.atan(temp / t_inf) - math.atan(t0 / t_inf))
+        )
+    )
 
 
 def radiative_cooling(quick: bool, arch: str) -> CaseResult:
@@ -255,10 +301,23 @@ ambient_c = {t_inf_k - CELSIUS}
         temp = float(_dynamic(sim, "enthalpy")[0] / c + 55.0 + CELSIUS)  # solid: h = c (T − T_m)
         errors[f"T={temp:.2f}K"] = (radiative_time(temp, t0_k, t_inf_k, k) - t) / t
     err = max(abs(v) for v in errors.values())
-    return CaseResult("radiative_cooling", "max |t_sim − t(T)| / t(T), 350 K → 320 K", err, 0.005, err <= 0.005,
-                      s_.n_dynamic, round(time.perf_counter() - start, 2),
-                      {"rel_errors": {k_: round(v, 6) for k_, v in errors.items()}, "k_per_K3_s": k,
-                       "area_m2": area, "mass_kg": m, "t_320K_s": round(t_end, 2), "substeps": sim.substeps})
+    return CaseResult(
+        "radiative_cooling",
+        "max |t_sim − t(T)| / t(T), 350 K → 320 K",
+        err,
+        0.005,
+        err <= 0.005,
+        s_.n_dynamic,
+        round(time.perf_counter() - start, 2),
+        {
+            "rel_errors": {k_: round(v, 6) for k_, v in errors.items()},
+            "k_per_K3_s": k,
+            "area_m2": area,
+            "mass_kg": m,
+            "t_320K_s": round(t_end, 2),
+            "substeps": sim.substeps,
+        },
+    )
 
 
 # ---------------------------------------------------------------- point-source irradiance
@@ -319,7 +378,7 @@ resolution = {256 if quick else 512}
     q = (_dynamic(sim, "enthalpy")[order] - h0[back]) * m / duration  # absorbed power (W)
     dist = np.linalg.norm(x, axis=1)
     cos = x[:, 2] / dist  # the lit face's outward normal is −z, the direction to the source −x/d
-    expected = absorb * power * cos * area / (4 * math.pi * dist ** 2)
+    expected = absorb * power * cos * area / (4 * math.pi * dist**2)
     front = np.abs(x[:, 2] - (d + s / 2)) < 1e-6
     inner = (np.abs(x[:, 0]) < w - 3 * s) & (np.abs(x[:, 1]) < w - 3 * s)
     shadow_edge = -s * (d / z_screen)  # the screen's edge x = −s projected onto the plate
@@ -331,11 +390,24 @@ resolution = {256 if quick else 512}
     dark_q = float(np.abs(q[dark]).max()) if dark.any() else 1.0
     behind_q = float(np.abs(q[behind]).max())
     # a particle of a flat face stands for one lattice cell face of it: A = s²
-    area_err = float(np.abs(area[lit] / s ** 2 - 1.0).max()) if lit.any() else 1.0
-    passed = bool(lit.sum() > 10 and dark.sum() > 10 and err <= 0.02 and dark_q == 0.0 and behind_q == 0.0
-                  and area_err <= 0.01)
-    return CaseResult("point_source", "max |Q / (a E A) − 1| over lit face particles", err, 0.02, passed,
-                      sim.state.n_dynamic, round(time.perf_counter() - start, 2),
-                      {"lit": int(lit.sum()), "shadowed": int(dark.sum()), "area_vs_s2": area_err, "max_shadowed_W": dark_q,
-                       "max_behind_face_W": behind_q, "mean_lit_W": float(q[lit].mean()) if lit.any() else 0.0})
-
+    area_err = float(np.abs(area[lit] / s**2 - 1.0).max()) if lit.any() else 1.0
+    passed = bool(
+        lit.sum() > 10 and dark.sum() > 10 and err <= 0.02 and dark_q == 0.0 and behind_q == 0.0 and area_err <= 0.01
+    )
+    return CaseResult(
+        "point_source",
+        "max |Q / (a E A) − 1| over lit face particles",
+        err,
+        0.02,
+        passed,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - start, 2),
+        {
+            "lit": int(lit.sum()),
+            "shadowed": int(dark.sum()),
+            "area_vs_s2": area_err,
+            "max_shadowed_W": dark_q,
+            "max_behind_face_W": behind_q,
+            "mean_lit_W": float(q[lit].mean()) if lit.any() else 0.0,
+        },
+    )

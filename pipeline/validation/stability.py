@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from .common import G, ROOT, CaseResult, _liquid, _shot, _simulation
+from .common import ROOT, CaseResult, G, _liquid, _shot, _simulation
 from .flow import hydrostatic_shot, poiseuille
 
 
@@ -27,11 +27,15 @@ def hydrostatic_dfsph(quick: bool, arch: str) -> CaseResult:
     """DFSPH water column at rest: mean compression |ρ/ρ0 − 1|⁺ after settling ≤ 0.1 %, nothing leaks."""
     s = 0.025 if quick else 0.0125
     t_end = 0.8 if quick else 1.5
-    text = hydrostatic_shot(s, "hydrostatic_dfsph", solver="""[solver]
+    text = hydrostatic_shot(
+        s,
+        "hydrostatic_dfsph",
+        solver="""[solver]
 scheme = "dfsph"
 kernel = "cubic"
 [solver.dfsph]
-max_density_error = 0.0005""")
+max_density_error = 0.0005""",
+    )
     t0 = time.perf_counter()
     sim = _simulation(text, arch)
     rho0, comp, interior, leaks, drift = 1000.0, [], [], 0, []
@@ -47,18 +51,35 @@ max_density_error = 0.0005""")
             interior.append(float(np.mean(np.abs(rho[inner] - 1))))
             drift.append(float(np.max(np.linalg.norm(liq["velocity"], axis=1))))
         x = liq["position"]
-        leaks = max(leaks, int(np.count_nonzero((x[:, 0] < -0.1) | (x[:, 0] > 0.1) | (x[:, 2] < -0.1)
-                                                | (x[:, 2] > 0.1) | (x[:, 1] < 0.0))))
+        leaks = max(
+            leaks,
+            int(
+                np.count_nonzero(
+                    (x[:, 0] < -0.1) | (x[:, 0] > 0.1) | (x[:, 2] < -0.1) | (x[:, 2] > 0.1) | (x[:, 1] < 0.0)
+                )
+            ),
+        )
     err = float(np.mean(comp))
     sch = sim.scheme
     steps = max(sch.totals["substeps"], 1)
-    return CaseResult("hydrostatic_dfsph", "mean compression after settling (DFSPH)", err, 0.001,
-                      err <= 0.001 and leaks == 0, sim.state.n_dynamic, round(time.perf_counter() - t0, 2),
-                      {"leaked_particles": leaks, "interior_mean_abs_error": round(float(np.mean(interior)), 6),
-                       "max_speed_settled": round(max(drift), 5), "substeps": sim.substeps,
-                       "density_iterations_per_step": round(sch.totals["density_iterations"] / steps, 2),
-                       "divergence_iterations_per_step": round(sch.totals["divergence_iterations"] / steps, 2),
-                       "spacing": s})
+    return CaseResult(
+        "hydrostatic_dfsph",
+        "mean compression after settling (DFSPH)",
+        err,
+        0.001,
+        err <= 0.001 and leaks == 0,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {
+            "leaked_particles": leaks,
+            "interior_mean_abs_error": round(float(np.mean(interior)), 6),
+            "max_speed_settled": round(max(drift), 5),
+            "substeps": sim.substeps,
+            "density_iterations_per_step": round(sch.totals["density_iterations"] / steps, 2),
+            "divergence_iterations_per_step": round(sch.totals["divergence_iterations"] / steps, 2),
+            "spacing": s,
+        },
+    )
 
 
 # ---------------------------------------------------------------- implicit Poiseuille
@@ -73,16 +94,38 @@ def poiseuille_implicit(quick: bool, arch: str) -> CaseResult:
         r = poiseuille(quick, arch, laplacian="morris", nu=nu, method="implicit", times=times)
         runs[f"nu={nu:g}"] = r
     err = max(r.error for r in runs.values())
-    return CaseResult("poiseuille_implicit", "max relative L2 of u(y) (implicit, both ν)", err, 0.02, err <= 0.02,
-                      max(r.particles for r in runs.values()), round(time.perf_counter() - t0, 2),
-                      {k: {"error": round(r.error, 5), **{d: v for d, v in r.details.items() if d in (
-                          "cg", "substeps", "dt_over_explicit_limit") or d.startswith("t=")}}
-                       for k, r in runs.items()})
+    return CaseResult(
+        "poiseuille_implicit",
+        "max relative L2 of u(y) (implicit, both ν)",
+        err,
+        0.02,
+        err <= 0.02,
+        max(r.particles for r in runs.values()),
+        round(time.perf_counter() - t0, 2),
+        {
+            k: {
+                "error": round(r.error, 5),
+                **{
+                    d: v
+                    for d, v in r.details.items()
+                    if d in ("cg", "substeps", "dt_over_explicit_limit") or d.startswith("t=")
+                },
+            }
+            for k, r in runs.items()
+        },
+    )
 
 
 # ---------------------------------------------------------------- cantilever
-def cantilever_shot(spacing: float, layers: int, slender: int, youngs: float, poisson: float = 0.0,
-                    damping: float = 0.0, frames: int = 48) -> tuple[str, dict]:
+def cantilever_shot(
+    spacing: float,
+    layers: int,
+    slender: int,
+    youngs: float,
+    poisson: float = 0.0,
+    damping: float = 0.0,
+    frames: int = 48,
+) -> tuple[str, dict]:
     """A square beam `layers` particles thick and `slender` thicknesses long along +x, clamped over
     three particle layers behind x = 0 (the clamp face); gravity −y."""
     t = layers * spacing
@@ -138,15 +181,15 @@ def cantilever(quick: bool, arch: str) -> CaseResult:
     text, geo = cantilever_shot(s, layers, slender, E, 0.0, damping)
     t0 = time.perf_counter()
     sim = _simulation(text, arch)
-    x0 = sim.state.position.to_numpy()[sim.state.n_boundary: sim.state.n].copy()
-    ids0 = sim.state.id.to_numpy()[sim.state.n_boundary: sim.state.n].copy()
+    x0 = sim.state.position.to_numpy()[sim.state.n_boundary : sim.state.n].copy()
+    ids0 = sim.state.id.to_numpy()[sim.state.n_boundary : sim.state.n].copy()
     tip_rest = x0[:, 0] > L - s
     tip_ids = set(ids0[tip_rest].tolist())
     samples = []
     for k in range(1, 9):
         sim.advance_to(t_end * k / 8, k)
-        x = sim.state.position.to_numpy()[sim.state.n_boundary: sim.state.n]
-        ids = sim.state.id.to_numpy()[sim.state.n_boundary: sim.state.n]
+        x = sim.state.position.to_numpy()[sim.state.n_boundary : sim.state.n]
+        ids = sim.state.id.to_numpy()[sim.state.n_boundary : sim.state.n]
         order = np.argsort(ids)
         rest = x0[np.argsort(ids0)]
         disp = x[order] - rest
@@ -160,13 +203,29 @@ def cantilever(quick: bool, arch: str) -> CaseResult:
     err = abs(measured - expected) / expected
     settled = abs(samples[-1] - samples[-2]) / expected
     elastic = next(t for t in sim.terms if t.name == "elasticity")
-    return CaseResult("cantilever", "|δ − ρgAL⁴/(8EI)| / δ (tip)", err, 0.05, err <= 0.05 and settled < 0.01,
-                      sim.state.n_dynamic, round(time.perf_counter() - t0, 2),
-                      {"tip_deflection_m": round(measured, 6), "expected_m": round(expected, 6),
-                       "expected_at_x=L_m": round(expected_end, 6), "E_Pa": round(E), "L_m": L, "t_m": t,
-                       "layers": layers, "history_m": [round(v, 6) for v in samples],
-                       "settled_change": round(settled, 5), "substeps": sim.substeps,
-                       "anchored": elastic.anchored_count, "max_strain": round(float(elastic.max_strain[None]), 5)})
+    return CaseResult(
+        "cantilever",
+        "|δ − ρgAL⁴/(8EI)| / δ (tip)",
+        err,
+        0.05,
+        err <= 0.05 and settled < 0.01,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {
+            "tip_deflection_m": round(measured, 6),
+            "expected_m": round(expected, 6),
+            "expected_at_x=L_m": round(expected_end, 6),
+            "E_Pa": round(E),
+            "L_m": L,
+            "t_m": t,
+            "layers": layers,
+            "history_m": [round(v, 6) for v in samples],
+            "settled_change": round(settled, 5),
+            "substeps": sim.substeps,
+            "anchored": elastic.anchored_count,
+            "max_strain": round(float(elastic.max_strain[None]), 5),
+        },
+    )
 
 
 # ---------------------------------------------------------------- viscosity sweep (hard cases)
@@ -190,8 +249,9 @@ def _front(x: np.ndarray) -> float:
     return float(np.quantile(x[:, 0], 0.9))
 
 
-def sweep_run(mu: float, method: str, duration: float, arch: str, step_budget: int | None = None,
-              scheme: str | None = None) -> dict:
+def sweep_run(
+    mu: float, method: str, duration: float, arch: str, step_budget: int | None = None, scheme: str | None = None
+) -> dict:
     """One wax-slope run; returns front and centroid travel along x (down the slope), wall time per
     simulated second, substeps; or, for an explicit run whose viscous limit would need more than
     `step_budget` substeps, the first step's verdict without running it."""
@@ -230,11 +290,16 @@ def sweep_run(mu: float, method: str, duration: float, arch: str, step_budget: i
     x = liq["position"]
     finite = bool(np.isfinite(x).all() and np.isfinite(liq["velocity"]).all())
     visc = next(t for t in sim.terms if t.name == "viscosity")
-    out.update(status="ok" if finite else "nan", front_travel=_front(x) - front0,
-               centroid_travel=float(np.linalg.norm(x.mean(0) - centre0)),
-               front_speed=(_front(x) - front0) / duration, substeps=sim.substeps,
-               leading_particle_travel=float(x[:, 0].max()) - float(liq0_max),
-               wall_per_sim_s=wall / duration, spacing=spacing)
+    out.update(
+        status="ok" if finite else "nan",
+        front_travel=_front(x) - front0,
+        centroid_travel=float(np.linalg.norm(x.mean(0) - centre0)),
+        front_speed=(_front(x) - front0) / duration,
+        substeps=sim.substeps,
+        leading_particle_travel=float(x[:, 0].max()) - float(liq0_max),
+        wall_per_sim_s=wall / duration,
+        spacing=spacing,
+    )
     if hasattr(visc, "cg_stats"):
         st = visc.cg_stats
         out["cg_iterations_per_solve"] = round(st["iterations"] / max(st["solves"], 1), 1)
@@ -254,8 +319,10 @@ def viscosity_sweep(quick: bool, arch: str) -> CaseResult:
     details, passed, ratio, particles = {"duration_s": duration}, True, 0.0, 0
     for scheme in schemes:
         implicit = [sweep_run(mu, "implicit", duration, arch, scheme=scheme) for mu in SWEEP_MU]
-        explicit = [sweep_run(mu, "explicit", duration, arch, step_budget=budget, scheme=scheme)
-                    for mu in (SWEEP_MU if not quick else (SWEEP_MU[0], *SWEEP_MU[-2:]))]
+        explicit = [
+            sweep_run(mu, "explicit", duration, arch, step_budget=budget, scheme=scheme)
+            for mu in (SWEEP_MU if not quick else (SWEEP_MU[0], *SWEEP_MU[-2:]))
+        ]
         ok = all(r["status"] == "ok" for r in implicit)
         speeds = [r.get("front_speed", float("nan")) for r in implicit]
         falling = ok and all(a > b for a, b in zip(speeds, speeds[1:]))
@@ -267,13 +334,33 @@ def viscosity_sweep(quick: bool, arch: str) -> CaseResult:
         particles = implicit[0]["particles"]
 
         def row(r):
-            keep = ("status", "front_speed", "front_travel", "centroid_travel", "leading_particle_travel",
-                    "substeps", "wall_per_sim_s",
-                    "cg_iterations_per_solve", "cg_unconverged", "note")
+            keep = (
+                "status",
+                "front_speed",
+                "front_travel",
+                "centroid_travel",
+                "leading_particle_travel",
+                "substeps",
+                "wall_per_sim_s",
+                "cg_iterations_per_solve",
+                "cg_unconverged",
+                "note",
+            )
             return {k: (round(v, 5) if isinstance(v, float) else v) for k, v in r.items() if k in keep}
 
-        details[scheme] = {"monotone": falling, "barely_moves_at_1e5": barely,
-                           "implicit": {f"{r['mu']:g}": row(r) for r in implicit},
-                           "explicit": {f"{r['mu']:g}": row(r) for r in explicit}}
-    return CaseResult("viscosity_sweep", "front speed(1e5) / front speed(1e-3) (implicit)", ratio, 0.05, passed,
-                      particles, round(time.perf_counter() - t0, 2), details)
+        details[scheme] = {
+            "monotone": falling,
+            "barely_moves_at_1e5": barely,
+            "implicit": {f"{r['mu']:g}": row(r) for r in implicit},
+            "explicit": {f"{r['mu']:g}": row(r) for r in explicit},
+        }
+    return CaseResult(
+        "viscosity_sweep",
+        "front speed(1e5) / front speed(1e-3) (implicit)",
+        ratio,
+        0.05,
+        passed,
+        particles,
+        round(time.perf_counter() - t0, 2),
+        details,
+    )

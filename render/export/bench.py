@@ -47,32 +47,64 @@ def run_benchmark(particles: int, out: Path, repeats: int = REPEATS) -> list[dic
     reader = CacheReader(work / "cache")
     rows = []
     for layout in ("single", "clips"):
-        wall, fig = _best_of(repeats, lambda: export_usd(reader, work / f"usd_{layout}", UsdSpec(layout=layout)))
-        rows.append({"what": f"USD {layout}", "items": fig["points"], "unit": "points/s", "wall_s": wall,
-                     "rate": fig["points"] / wall, "goal": USD_GOAL, "mb": fig["mb"]})
+        wall, fig = _best_of(
+            repeats, lambda layout=layout: export_usd(reader, work / f"usd_{layout}", UsdSpec(layout=layout))
+        )
+        rows.append(
+            {
+                "what": f"USD {layout}",
+                "items": fig["points"],
+                "unit": "points/s",
+                "wall_s": wall,
+                "rate": fig["points"] / wall,
+                "goal": USD_GOAL,
+                "mb": fig["mb"],
+            }
+        )
     try:
         wall, fig = _best_of(repeats, lambda: export_vdb(reader, work / "vdb", VdbSpec(), SPACING))
     except VdbWriterUnavailable as exc:  # the USD figures still stand
         print(f"VDB rows left out: {exc}")
         return rows
-    rows.append({"what": "VDB splat + write", "items": fig["particles"], "unit": "particles/s", "wall_s": wall,
-                 "rate": fig["particles"] / wall, "goal": None,
-                 "mb": sum(p.stat().st_size for p in (work / "vdb").iterdir()) / 2**20})
-    rows.append({"what": "VDB splat only", "items": fig["particles"], "unit": "particles/s",
-                 "wall_s": fig["splat_s"], "rate": fig["particles"] / fig["splat_s"], "goal": None, "mb": None})
+    rows.append(
+        {
+            "what": "VDB splat + write",
+            "items": fig["particles"],
+            "unit": "particles/s",
+            "wall_s": wall,
+            "rate": fig["particles"] / wall,
+            "goal": None,
+            "mb": sum(p.stat().st_size for p in (work / "vdb").iterdir()) / 2**20,
+        }
+    )
+    rows.append(
+        {
+            "what": "VDB splat only",
+            "items": fig["particles"],
+            "unit": "particles/s",
+            "wall_s": fig["splat_s"],
+            "rate": fig["particles"] / fig["splat_s"],
+            "goal": None,
+            "mb": None,
+        }
+    )
     return rows
 
 
 def print_table(rows: list[dict], particles: int) -> None:
     frames = FRAMES[1] - FRAMES[0] + 1
-    load = ", load %.1f %.1f %.1f" % os.getloadavg() if hasattr(os, "getloadavg") else ""
-    print(f"tallow bench export: {particles:,} particles x {frames} frames (synthetic cache), "
-          f"{platform.machine()}, {os.cpu_count()} cpus{load}; best of {REPEATS}")
+    load = ", load {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()) if hasattr(os, "getloadavg") else ""
+    print(
+        f"tallow bench export: {particles:,} particles x {frames} frames (synthetic cache), "
+        f"{platform.machine()}, {os.cpu_count()} cpus{load}; best of {REPEATS}"
+    )
     print(f"{'what':<20} {'items':>10} {'wall s':>8} {'rate':>14} {'unit':<12} {'MB':>8}  goal")
     for r in rows:
         goal = "" if r["goal"] is None else ("met" if r["rate"] >= r["goal"] else "NOT met") + f" (>= {r['goal']:,.0f})"
         mb = "" if r["mb"] is None else f"{r['mb']:.1f}"
-        print(f"{r['what']:<20} {r['items']:>10,} {r['wall_s']:>8.2f} {r['rate']:>14,.0f} {r['unit']:<12} {mb:>8}  {goal}")
+        print(
+            f"{r['what']:<20} {r['items']:>10,} {r['wall_s']:>8.2f} {r['rate']:>14,.0f} {r['unit']:<12} {mb:>8}  {goal}"
+        )
 
 
 def plot(rows: list[dict], path: Path, particles: int) -> None:
@@ -83,7 +115,7 @@ def plot(rows: list[dict], path: Path, particles: int) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 3.2))
     names = [r["what"] for r in rows]
-    ax.barh(names, [r["rate"] / 1e6 for r in rows], color=["#4c72b0", "#4c72b0", "#dd8452", "#dd8452"][:len(rows)])
+    ax.barh(names, [r["rate"] / 1e6 for r in rows], color=["#4c72b0", "#4c72b0", "#dd8452", "#dd8452"][: len(rows)])
     ax.axvline(USD_GOAL / 1e6, color="k", ls="--", lw=1, label="USD goal 5 M points/s")
     ax.set_xlabel("million points (USD) or particles (VDB) per second")
     ax.set_title(f"tallow export throughput, {particles:,} particles per frame")
@@ -100,7 +132,8 @@ def run_cli(args) -> int:
     rows = run_benchmark(args.particles, out)
     print_table(rows, args.particles)
     plot(rows, out / "export.png", args.particles)
-    (out / "export.json").write_text(json.dumps({"particles": args.particles, "frames": list(FRAMES), "rows": rows},
-                                                indent=2))
+    (out / "export.json").write_text(
+        json.dumps({"particles": args.particles, "frames": list(FRAMES), "rows": rows}, indent=2)
+    )
     print(f"plot: {out / 'export.png'}  table: {out / 'export.json'}")
     return 0

@@ -25,8 +25,10 @@ def frames_to_export(reader: CacheReader, frame_range: tuple[int, int] | None) -
     missing = [f for f in range(start, end + 1) if f not in have]
     if missing:
         shown = ", ".join(map(str, missing[:5])) + (" ..." if len(missing) > 5 else "")
-        raise CacheError(f"{reader.folder}: frames {start}-{end} asked for, the cache lacks {len(missing)} "
-                         f"of them ({shown}); simulate them first or export a smaller --frames range")
+        raise CacheError(
+            f"{reader.folder}: frames {start}-{end} asked for, the cache lacks {len(missing)} "
+            f"of them ({shown}); simulate them first or export a smaller --frames range"
+        )
     return list(range(start, end + 1))
 
 
@@ -39,8 +41,11 @@ class FluidObject:
 
 def fluid_objects(reader: CacheReader) -> list[FluidObject]:
     """The manifest's objects of kind "object" (colliders are left to the mesh export)."""
-    return [FluidObject(i, o["name"], o.get("material", ""))
-            for i, o in enumerate(reader.manifest.objects) if o.get("kind", "object") == "object"]
+    return [
+        FluidObject(i, o["name"], o.get("material", ""))
+        for i, o in enumerate(reader.manifest.objects)
+        if o.get("kind", "object") == "object"
+    ]
 
 
 def fluid_selection(frame: Frame, obj: FluidObject | None = None) -> slice | np.ndarray:
@@ -64,6 +69,8 @@ def open_cache_of(shot_name: str, folder) -> CacheReader:
     """The run's cache, refused when it belongs to another shot (the export settings may differ, the name not)."""
     reader = CacheReader(folder)
     if reader.manifest.shot_name != shot_name:
-        raise CacheError(f"{reader.folder}: a cache of shot {reader.manifest.shot_name!r}, not {shot_name!r}; "
-                         "pass the matching shot or --out")
+        raise CacheError(
+            f"{reader.folder}: a cache of shot {reader.manifest.shot_name!r}, not {shot_name!r}; "
+            "pass the matching shot or --out"
+        )
     return reader

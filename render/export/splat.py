@@ -40,23 +40,34 @@ class VoxelBlock:
 
     @property
     def mass(self) -> float:
-        return float(self.density.sum(dtype=np.float64) * self.voxel_size ** 3)
+        return float(self.density.sum(dtype=np.float64) * self.voxel_size**3)
 
 
 class SplatTooLarge(ValueError):
     pass
 
 
-def splat(position: np.ndarray, mass: np.ndarray, h: np.ndarray, voxel_size: float,
-          temperature: np.ndarray | None = None, velocity: np.ndarray | None = None,
-          chunk_entries: int = CHUNK_ENTRIES) -> VoxelBlock:
+def splat(
+    position: np.ndarray,
+    mass: np.ndarray,
+    h: np.ndarray,
+    voxel_size: float,
+    temperature: np.ndarray | None = None,
+    velocity: np.ndarray | None = None,
+    chunk_entries: int = CHUNK_ENTRIES,
+) -> VoxelBlock:
     """Splat particles (positions in m, masses in kg, supports h in m) onto voxels of `voxel_size` m."""
     dx = float(voxel_size)
     n = len(position)
     if n == 0:
         empty = np.zeros((0, 0, 0), np.float32)
-        return VoxelBlock((0, 0, 0), dx, empty, None if temperature is None else empty,
-                          None if velocity is None else np.zeros((0, 0, 0, 3), np.float32))
+        return VoxelBlock(
+            (0, 0, 0),
+            dx,
+            empty,
+            None if temperature is None else empty,
+            None if velocity is None else np.zeros((0, 0, 0, 3), np.float32),
+        )
     scaled = np.asarray(position, dtype=np.float64) / dx
     base = np.rint(scaled).astype(np.int64)  # each particle's nearest voxel
     frac = (scaled - base).astype(np.float32)  # in voxels, within +-0.5
@@ -66,8 +77,10 @@ def splat(position: np.ndarray, mass: np.ndarray, h: np.ndarray, voxel_size: flo
     shape = base.max(0) + k - lo + 1
     nvox = int(np.prod(shape))
     if nvox > MAX_DENSE_VOXELS:
-        raise SplatTooLarge(f"the particles span {shape.tolist()} voxels of {dx} m ({nvox:,} > {MAX_DENSE_VOXELS:,}); "
-                            "set a larger [export.vdb].voxel_size")
+        raise SplatTooLarge(
+            f"the particles span {shape.tolist()} voxels of {dx} m ({nvox:,} > {MAX_DENSE_VOXELS:,}); "
+            "set a larger [export.vdb].voxel_size"
+        )
     # the stencil is the (2k+1)^3 cube around each particle's voxel; q^2 is separable per axis
     r = np.arange(-k, k + 1)
     s0, s1 = int(shape[1] * shape[2]), int(shape[2])
@@ -75,7 +88,7 @@ def splat(position: np.ndarray, mass: np.ndarray, h: np.ndarray, voxel_size: flo
     flat_off = (r[:, None, None] * s0 + r[None, :, None] * s1 + r[None, None, :]).ravel()  # ascending
     flat_off32 = flat_off.astype(np.int32)
     r = r.astype(np.float32)
-    inv_s2 = 1.0 / support ** 2
+    inv_s2 = 1.0 / support**2
 
     # per particle the quantities it carries: mass, and mass times temperature and velocity
     m = np.asarray(mass, dtype=np.float64)
@@ -104,19 +117,19 @@ def splat(position: np.ndarray, mass: np.ndarray, h: np.ndarray, voxel_size: flo
         first = int(flat_base[a:b].min() + flat_off[0])
         last = int(flat_base[a:b].max() + flat_off[-1]) + 1
         rows = ((flat_base[a:b] - first).astype(np.int32)[:, None] + flat_off32[None, :]).ravel()
-        W = scipy.sparse.csc_matrix((w.ravel(), rows, indptr[:b - a + 1]), shape=(last - first, b - a))
+        W = scipy.sparse.csc_matrix((w.ravel(), rows, indptr[: b - a + 1]), shape=(last - first, b - a))
         sums[first:last] += W @ carried[a:b]
     grid_mass = sums[:, 0]
     filled = grid_mass > 0
     inv = np.zeros(nvox)
     inv[filled] = 1.0 / grid_mass[filled]
     dims = tuple(int(x) for x in shape)
-    density = (grid_mass / dx ** 3).astype(np.float32).reshape(dims)
+    density = (grid_mass / dx**3).astype(np.float32).reshape(dims)
     temp = vel = None
     col = 1
     if temperature is not None:
         temp = (sums[:, col] * inv).astype(np.float32).reshape(dims)
         col += 1
     if velocity is not None:
-        vel = (sums[:, col:col + 3] * inv[:, None]).astype(np.float32).reshape(*dims, 3)
+        vel = (sums[:, col : col + 3] * inv[:, None]).astype(np.float32).reshape(*dims, 3)
     return VoxelBlock(tuple(int(x) for x in lo), dx, density, temp, vel)

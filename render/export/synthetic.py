@@ -11,11 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.cache import CORE_ATTRIBUTES, CacheWriter, Manifest, PHASES
+from pipeline.cache import CORE_ATTRIBUTES, PHASES, CacheWriter, Manifest
 
-OBJECTS = [{"name": "blob", "kind": "object", "material": "paraffin"},
-           {"name": "plate", "kind": "collider", "material": ""},
-           {"name": "drip", "kind": "object", "material": "paraffin"}]
+OBJECTS = [
+    {"name": "blob", "kind": "object", "material": "paraffin"},
+    {"name": "plate", "kind": "collider", "material": ""},
+    {"name": "drip", "kind": "object", "material": "paraffin"},
+]
 DENSITY = 900.0  # kg/m^3, paraffin
 
 
@@ -51,22 +53,44 @@ def frame_arrays(i: int, n: int, spacing: float, boundary: int, rng) -> dict[str
     phase[fluid:] = PHASES["boundary"]
     obj = np.concatenate([np.zeros(len(blob) + split), np.full(drip_n, 2), np.ones(len(plate))])
     return {
-        "id": np.concatenate([ids, new_ids, 10 ** 9 + np.arange(drip_n), 2 * 10 ** 9 + np.arange(len(plate))]).astype(np.int64),
-        "position": position.astype(np.float32), "velocity": velocity.astype(np.float32),
-        "mass": mass.astype(np.float32), "radius": radius.astype(np.float32),
-        "h": (4.0 * radius).astype(np.float32), "density": np.full(count, DENSITY, np.float32),
-        "temperature": temperature.astype(np.float32), "phase": phase.astype(np.uint8),
-        "split_level": level.astype(np.uint8), "object": obj.astype(np.int16),
+        "id": np.concatenate([ids, new_ids, 10**9 + np.arange(drip_n), 2 * 10**9 + np.arange(len(plate))]).astype(
+            np.int64
+        ),
+        "position": position.astype(np.float32),
+        "velocity": velocity.astype(np.float32),
+        "mass": mass.astype(np.float32),
+        "radius": radius.astype(np.float32),
+        "h": (4.0 * radius).astype(np.float32),
+        "density": np.full(count, DENSITY, np.float32),
+        "temperature": temperature.astype(np.float32),
+        "phase": phase.astype(np.uint8),
+        "split_level": level.astype(np.uint8),
+        "object": obj.astype(np.int16),
     }
 
 
-def write_synthetic_cache(folder: Path, particles: int = 2000, frames: tuple[int, int] = (1001, 1004),
-                          fps: float = 24.0, spacing: float = 0.004, boundary: int = 300,
-                          shot_name: str = "synthetic", seed: int = 0) -> dict[int, dict[str, np.ndarray]]:
+def write_synthetic_cache(
+    folder: Path,
+    particles: int = 2000,
+    frames: tuple[int, int] = (1001, 1004),
+    fps: float = 24.0,
+    spacing: float = 0.004,
+    boundary: int = 300,
+    shot_name: str = "synthetic",
+    seed: int = 0,
+) -> dict[int, dict[str, np.ndarray]]:
     """Write the cache and return what each frame holds (the reference the tests compare with)."""
-    manifest = Manifest(shot_name=shot_name, shot_hash="0" * 64, code_version="synthetic", fps=fps,
-                        frame_start=frames[0], frame_end=frames[1], attributes=CORE_ATTRIBUTES,
-                        solver={"scheme": "synthetic"}, objects=OBJECTS)
+    manifest = Manifest(
+        shot_name=shot_name,
+        shot_hash="0" * 64,
+        code_version="synthetic",
+        fps=fps,
+        frame_start=frames[0],
+        frame_end=frames[1],
+        attributes=CORE_ATTRIBUTES,
+        solver={"scheme": "synthetic"},
+        objects=OBJECTS,
+    )
     writer = CacheWriter(folder, manifest, overwrite=True)
     rng = np.random.default_rng(seed)
     out = {}

@@ -23,9 +23,11 @@ CYLINDER_SECTIONS = 48
 COLLIDER_COLOR = (0.45, 0.45, 0.5)
 
 # trimesh builds cylinders along z; these turn z onto the shot's axis (the shape is symmetric)
-_Z_TO_AXIS = {"z": np.eye(3),
-              "y": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),
-              "x": np.array([[0, 0, 1.0], [0, 1, 0], [-1, 0, 0]])}
+_Z_TO_AXIS = {
+    "z": np.eye(3),
+    "y": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),
+    "x": np.array([[0, 0, 1.0], [0, 1, 0], [-1, 0, 0]]),
+}
 
 
 def collider_mesh(shape, asset: Path | None = None) -> trimesh.Trimesh:
@@ -56,7 +58,9 @@ def author_collider(stage: Usd.Stage, path: str, mesh: trimesh.Trimesh, name: st
     usd_mesh = UsdGeom.Mesh.Define(stage, path)
     usd_mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
     usd_mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(mesh.faces), 3, dtype=np.int32)))
-    usd_mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(mesh.faces.ravel(), dtype=np.int32)))
+    usd_mesh.CreateFaceVertexIndicesAttr(
+        Vt.IntArray.FromNumpy(np.ascontiguousarray(mesh.faces.ravel(), dtype=np.int32))
+    )
     usd_mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # a hard collider, not a subdivision cage
     usd_mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)  # trimesh winds faces counter-clockwise, outward
     usd_mesh.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([points.min(0), points.max(0)])))
@@ -74,4 +78,3 @@ def author_colliders(stage: Usd.Stage, parent: str, shot: LoadedShot) -> list[st
         author_collider(stage, path, collider_mesh(collider.shape, asset), collider.name)
         paths.append(path)
     return paths
-

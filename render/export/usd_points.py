@@ -127,8 +127,14 @@ def _write_frames(writers: list[PointsWriter], reader: CacheReader, frames: list
     return total
 
 
-def export_usd(reader: CacheReader, out_dir: Path, spec: UsdSpec, frame_range: tuple[int, int] | None = None,
-               shot: LoadedShot | None = None, progress=None) -> dict:
+def export_usd(
+    reader: CacheReader,
+    out_dir: Path,
+    spec: UsdSpec,
+    frame_range: tuple[int, int] | None = None,
+    shot: LoadedShot | None = None,
+    progress=None,
+) -> dict:
     """Export the cache's fluid objects (and, given the shot, its colliders); returns the figures."""
     t0 = time.perf_counter()
     m = reader.manifest
@@ -146,9 +152,15 @@ def export_usd(reader: CacheReader, out_dir: Path, spec: UsdSpec, frame_range: t
         points = _export_clips(reader, entry, frames, objects, plans, span, shot, progress)
     wall = time.perf_counter() - t0
     files = [entry, *out_dir.glob(f"{m.shot_name}.*.usdc"), *(out_dir / "clips").glob(f"{m.shot_name}.*.usdc")]
-    return {"layout": layout, "entry": str(entry), "frames": len(frames), "objects": len(objects),
-            "points": points, "points_per_s": round(points / wall) if wall > 0 else None,
-            "mb": round(sum(p.stat().st_size for p in set(files) if p.exists()) / 2**20, 3)}
+    return {
+        "layout": layout,
+        "entry": str(entry),
+        "frames": len(frames),
+        "objects": len(objects),
+        "points": points,
+        "points_per_s": round(points / wall) if wall > 0 else None,
+        "mb": round(sum(p.stat().st_size for p in set(files) if p.exists()) / 2**20, 3),
+    }
 
 
 def _finish_root(stage: Usd.Stage, m, layout: str, span: tuple[int, int], shot: LoadedShot | None) -> None:

@@ -6,25 +6,27 @@ Each primvar gets the cache's unit in its documentation string and in customData
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from pxr import Sdf, Vt
 
+from pipeline.cache import Manifest
 from pipeline.constants import ZERO_CELSIUS
 
-from pipeline.cache import Manifest
-
-
 # how a numpy array becomes a Vt array, per (USD value type, numpy dtype it is cast to)
-_SCALAR_TYPES = {"f": (Sdf.ValueTypeNames.FloatArray, np.float32, Vt.FloatArray),
-                 "small_int": (Sdf.ValueTypeNames.IntArray, np.int32, Vt.IntArray),
-                 "int64": (Sdf.ValueTypeNames.Int64Array, np.int64, Vt.Int64Array)}
+_SCALAR_TYPES = {
+    "f": (Sdf.ValueTypeNames.FloatArray, np.float32, Vt.FloatArray),
+    "small_int": (Sdf.ValueTypeNames.IntArray, np.int32, Vt.IntArray),
+    "int64": (Sdf.ValueTypeNames.Int64Array, np.int64, Vt.Int64Array),
+}
 _VEC3 = (Sdf.ValueTypeNames.Float3Array, np.float32, Vt.Vec3fArray)
 
-_NOTES = {"phase": "phase: 0 solid, 1 liquid (boundary particles, 2, are not exported)",
-          "split_level": "times the particle was split (seed eqs. 26-27); 0 = original size"}
+_NOTES = {
+    "phase": "phase: 0 solid, 1 liquid (boundary particles, 2, are not exported)",
+    "split_level": "times the particle was split (seed eqs. 26-27); 0 = original size",
+}
 
 
 class PrimvarError(ValueError):
@@ -46,6 +48,7 @@ class PrimvarPlan:
 def _vt_converter(dtype, vt_type) -> Callable[[np.ndarray], object]:
     def convert(values: np.ndarray):
         return vt_type.FromNumpy(np.ascontiguousarray(values, dtype=dtype))
+
     return convert
 
 
@@ -72,19 +75,31 @@ def plan_primvars(names: tuple[str, ...], manifest: Manifest) -> list[PrimvarPla
             if "temperature" not in available:
                 raise PrimvarError("[export.usd].primvars: temperature_c needs the cache attribute 'temperature'")
             offset = np.float32(ZERO_CELSIUS)
-            plans.append(PrimvarPlan(
-                name, "temperature", Sdf.ValueTypeNames.FloatArray, "°C",
-                "temperature in degrees Celsius (°C) = primvars:temperature (K) - 273.15",
-                lambda t: Vt.FloatArray.FromNumpy(np.ascontiguousarray(t, dtype=np.float32) - offset)))
+            plans.append(
+                PrimvarPlan(
+                    name,
+                    "temperature",
+                    Sdf.ValueTypeNames.FloatArray,
+                    "°C",
+                    "temperature in degrees Celsius (°C) = primvars:temperature (K) - 273.15",
+                    lambda t, offset=offset: Vt.FloatArray.FromNumpy(
+                        np.ascontiguousarray(t, dtype=np.float32) - offset
+                    ),
+                )
+            )
             continue
         if name not in available:
-            raise PrimvarError(f"[export.usd].primvars: {name!r} is not a cache attribute; "
-                             f"expected one of {sorted(available) + ['temperature_c']}")
+            raise PrimvarError(
+                f"[export.usd].primvars: {name!r} is not a cache attribute; "
+                f"expected one of {sorted(available) + ['temperature_c']}"
+            )
         attr = available[name]
         usd = _usd_type(np.dtype(attr.dtype), attr.shape)
         if usd is None:
-            raise PrimvarError(f"[export.usd].primvars: {name!r} ({attr.dtype}{list(attr.shape)}) has no USD "
-                             "vertex primvar type; scalars and 3-vectors only")
+            raise PrimvarError(
+                f"[export.usd].primvars: {name!r} ({attr.dtype}{list(attr.shape)}) has no USD "
+                "vertex primvar type; scalars and 3-vectors only"
+            )
         type_name, dtype, vt_type = usd
         doc = f"{attr.description} [{attr.unit}]"
         if name == "temperature":

@@ -47,8 +47,17 @@ def set_provenance(layer: Sdf.Layer, manifest: Manifest, layout: str, frames: tu
         f"tallow particle export of shot {manifest.shot_name}, frames {frames[0]}-{frames[1]} ({layout} layout). "
         "Units: m, kg, s, K (metersPerUnit 1, Y up). Fluid points per object under /World/fluid "
         "(widths = 2 x radius, velocities in m/s, ids stable across frames); collider meshes under "
-        "/World/colliders.")
-    layer.customLayerData = {"tallow": {
-        "shot": manifest.shot_name, "shot_hash": manifest.shot_hash, "code_version": manifest.code_version,
-        "cache_schema_version": manifest.schema_version, "layout": layout, "fps": manifest.fps,
-        "first_frame": int(frames[0]), "last_frame": int(frames[1])}}  # no lists: crate cannot pack them
+        "/World/colliders."
+    )
+    layer.customLayerData = {
+        "tallow": {
+            "shot": manifest.shot_name,
+            "shot_hash": manifest.shot_hash,
+            "code_version": manifest.code_version,
+            "cache_schema_version": manifest.schema_version,
+            "layout": layout,
+            "fps": manifest.fps,
+            "first_frame": int(frames[0]),
+            "last_frame": int(frames[1]),
+        }
+    }  # no lists: crate cannot pack them

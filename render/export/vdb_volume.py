@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.cache import CacheReader
+from pipeline.errors import RunFailure, StageUnavailable
 from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.export import VdbSpec
-from pipeline.errors import RunFailure, StageUnavailable
 
 from .fluid import fluid_selection, frames_to_export, open_cache_of
 from .splat import SplatTooLarge, VoxelBlock, splat
@@ -53,12 +53,15 @@ def probe_writer(python: str) -> dict:
     except (FileNotFoundError, PermissionError, NotADirectoryError) as exc:
         raise VdbWriterUnavailable(
             f"stage 'vdb': [export.vdb].python = {python!r} cannot be run ({exc.strerror or exc}); "
-            f"the VDB writer needs an interpreter with pyopenvdb: {FIX}") from None
+            f"the VDB writer needs an interpreter with pyopenvdb: {FIX}"
+        ) from None
     if proc.returncode == WRITER_MISSING:
         raise VdbWriterUnavailable(f"stage 'vdb': {python} has no pyopenvdb; install it: {FIX}")
     if proc.returncode != 0:
-        raise VdbWriterUnavailable(f"stage 'vdb': {python} failed to start the VDB writer "
-                                   f"(exit {proc.returncode}): {proc.stderr.strip()[-500:]}; {FIX}")
+        raise VdbWriterUnavailable(
+            f"stage 'vdb': {python} failed to start the VDB writer "
+            f"(exit {proc.returncode}): {proc.stderr.strip()[-500:]}; {FIX}"
+        )
     return json.loads(proc.stdout)
 
 
@@ -67,8 +70,9 @@ class WriterProcess:
 
     def __init__(self, python: str, scratch: Path):
         self._stderr = (scratch / "writer.stderr").open("w+")
-        self.proc = subprocess.Popen([python, str(WRITER)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=self._stderr, text=True)
+        self.proc = subprocess.Popen(
+            [python, str(WRITER)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, text=True
+        )
 
     def submit(self, job: dict) -> None:
         self.proc.stdin.write(json.dumps(job) + "\n")
@@ -103,8 +107,16 @@ def _job(block: VoxelBlock, grids: tuple[str, ...], out: Path, scratch: Path, me
         grid_class, vector_type, unit, description = GRIDS[name]
         file = scratch / f"{out.stem}.{name}.npy"
         np.save(file, np.ascontiguousarray(arrays[name], dtype=np.float32), allow_pickle=False)
-        specs.append({"name": name, "file": str(file), "origin": list(block.origin), "class": grid_class,
-                      "vector_type": vector_type, "metadata": {"unit": unit, "description": description}})
+        specs.append(
+            {
+                "name": name,
+                "file": str(file),
+                "origin": list(block.origin),
+                "class": grid_class,
+                "vector_type": vector_type,
+                "metadata": {"unit": unit, "description": description},
+            }
+        )
     return {"out": str(out), "voxel_size": block.voxel_size, "metadata": metadata, "grids": specs}
 
 
@@ -112,14 +124,25 @@ def _splat_frame(reader: CacheReader, frame: int, voxel_size: float, grids: tupl
     with reader.frame(frame) as fr:
         sel = fluid_selection(fr)
         mass = fr["mass"][sel]
-        block = splat(fr["position"][sel], mass, fr["h"][sel], voxel_size,
-                      temperature=fr["temperature"][sel] if "temperature" in grids else None,
-                      velocity=fr["velocity"][sel] if "vel" in grids else None)
+        block = splat(
+            fr["position"][sel],
+            mass,
+            fr["h"][sel],
+            voxel_size,
+            temperature=fr["temperature"][sel] if "temperature" in grids else None,
+            velocity=fr["velocity"][sel] if "vel" in grids else None,
+        )
         return block, len(mass)
 
 
-def export_vdb(reader: CacheReader, out_dir: Path, spec: VdbSpec, voxel_size: float,
-               frame_range: tuple[int, int] | None = None, progress=None) -> dict:
+def export_vdb(
+    reader: CacheReader,
+    out_dir: Path,
+    spec: VdbSpec,
+    voxel_size: float,
+    frame_range: tuple[int, int] | None = None,
+    progress=None,
+) -> dict:
     """Splat every frame and write it with OpenVDB out of process; returns the figures."""
     t0 = time.perf_counter()
     versions = probe_writer(spec.python)  # before any work: a missing writer is a set-up problem
@@ -137,8 +160,13 @@ def export_vdb(reader: CacheReader, out_dir: Path, spec: VdbSpec, voxel_size: fl
             splat_s += time.perf_counter() - ts
             particles += count
             mass += block.mass
-            metadata = {"tallow_shot": m.shot_name, "frame": f, "fps": float(m.fps),
-                        "voxel_size_m": float(voxel_size), "units": "m, kg, s, K; Y up"}
+            metadata = {
+                "tallow_shot": m.shot_name,
+                "frame": f,
+                "fps": float(m.fps),
+                "voxel_size_m": float(voxel_size),
+                "units": "m, kg, s, K; Y up",
+            }
             job = _job(block, spec.grids, frame_path(out_dir, m.shot_name, f), scratch, metadata)
             if pending is not None:  # the writer wrote frame f-1 while we splatted frame f
                 _collect(writer, pending)
@@ -154,10 +182,17 @@ def export_vdb(reader: CacheReader, out_dir: Path, spec: VdbSpec, voxel_size: fl
         writer.close()
         shutil.rmtree(scratch, ignore_errors=True)
     wall = time.perf_counter() - t0
-    return {"frames": len(frames), "voxel_size": voxel_size, "grids": list(spec.grids),
-            "particles": particles, "mass_kg": mass, "particles_per_s": round(particles / wall) if wall else None,
-            "splat_s": round(splat_s, 3), "first": str(frame_path(out_dir, m.shot_name, frames[0])),
-            "openvdb": ".".join(map(str, versions["openvdb"]))}
+    return {
+        "frames": len(frames),
+        "voxel_size": voxel_size,
+        "grids": list(spec.grids),
+        "particles": particles,
+        "mass_kg": mass,
+        "particles_per_s": round(particles / wall) if wall else None,
+        "splat_s": round(splat_s, 3),
+        "first": str(frame_path(out_dir, m.shot_name, frames[0])),
+        "openvdb": ".".join(map(str, versions["openvdb"])),
+    }
 
 
 def _collect(writer: WriterProcess, frame: int) -> None:
@@ -175,7 +210,8 @@ def vdb_stage(shot: LoadedShot, dirs, options) -> dict:
     """The `vdb` stage: the run's cache -> dirs.vdb, frames options.frames."""
     reader = open_cache_of(shot.name, dirs.cache)
     try:
-        return export_vdb(reader, dirs.vdb, shot.spec.export.vdb, default_voxel_size(shot), options.frames,
-                          options.progress)
+        return export_vdb(
+            reader, dirs.vdb, shot.spec.export.vdb, default_voxel_size(shot), options.frames, options.progress
+        )
     except SplatTooLarge as exc:
         raise ShotError([ShotProblem(shot.path, "export.vdb.voxel_size", str(exc))]) from None

@@ -19,8 +19,10 @@ import os
 import sys
 
 MISSING = 3
-FIX = ("the VDB writer needs pyopenvdb in this interpreter: apt-get install python3-openvdb "
-       "(Debian/Ubuntu), or set [export.vdb].python to an interpreter that has it")
+FIX = (
+    "the VDB writer needs pyopenvdb in this interpreter: apt-get install python3-openvdb "
+    "(Debian/Ubuntu), or set [export.vdb].python to an interpreter that has it"
+)
 
 
 def _import_openvdb():
@@ -65,8 +67,11 @@ def main(argv) -> int:
     import numpy as np
 
     if "--probe" in argv:
-        print(json.dumps({"openvdb": list(vdb.LIBRARY_VERSION), "numpy": np.__version__,
-                          "python": sys.version.split()[0]}))
+        print(
+            json.dumps(
+                {"openvdb": list(vdb.LIBRARY_VERSION), "numpy": np.__version__, "python": sys.version.split()[0]}
+            )
+        )
         return 0
     for line in sys.stdin:
         if not line.strip():

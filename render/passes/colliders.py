@@ -26,8 +26,9 @@ class MeshGeometry:
     def draw(self, program: moderngl.Program) -> None:
         key = id(program)
         if key not in self._vaos:
-            self._vaos[key] = self.ctx.vertex_array(program, [(self.buffer, "3f 3f", "in_position", "in_normal")],
-                                                    skip_errors=True)
+            self._vaos[key] = self.ctx.vertex_array(
+                program, [(self.buffer, "3f 3f", "in_position", "in_normal")], skip_errors=True
+            )
         self._vaos[key].render(moderngl.TRIANGLES, vertices=self.count)
 
     def release(self) -> None:

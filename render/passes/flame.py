@@ -59,10 +59,19 @@ class FlamePass:
         opaque_depth.use(location=1)
         set_uniform(prog, "u_fluid_depth", 0)
         set_uniform(prog, "u_opaque_depth", 1)
-        u = {"u_tan_half": camera.tan_half_fov, "u_half_height": f.height / 2, "u_half_width": f.width / 2,
-             "u_taper": f.taper, "u_core": np.array(f.core_color), "u_edge": np.array(f.edge_color),
-             "u_base": np.array(f.base_color), "u_radiance": f.radiance, "u_glow": f.glow,
-             "u_glow_radius": f.glow_radius, "u_exposure": spec.shading.exposure}
+        u = {
+            "u_tan_half": camera.tan_half_fov,
+            "u_half_height": f.height / 2,
+            "u_half_width": f.width / 2,
+            "u_taper": f.taper,
+            "u_core": np.array(f.core_color),
+            "u_edge": np.array(f.edge_color),
+            "u_base": np.array(f.base_color),
+            "u_radiance": f.radiance,
+            "u_glow": f.glow,
+            "u_glow_radius": f.glow_radius,
+            "u_exposure": spec.shading.exposure,
+        }
         reach = max(f.height / 2, GLOW_EXTENT * f.glow_radius)
         try:
             for light in flames:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..gpu import ScreenPass, Target, set_uniform
+from ..gpu import ScreenPass, Target
 from ..lights import MAX_POINT_LIGHTS
 from .translucent_shadow_map import TranslucentShadowMapPass
 
@@ -22,8 +22,17 @@ class ShadingPass:
     def __init__(self, gl):
         self.screen = ScreenPass(gl, "shading.frag")
 
-    def run(self, inputs: dict, camera, lights, spec, shadow: tuple | None, tsm: tuple | None,
-            particle_radius: float, target: Target) -> Target:
+    def run(
+        self,
+        inputs: dict,
+        camera,
+        lights,
+        spec,
+        shadow: tuple | None,
+        tsm: tuple | None,
+        particle_radius: float,
+        target: Target,
+    ) -> Target:
         """`inputs`: textures by uniform name; `shadow` = (camera, texture) or None;
         `tsm` = (camera, irradiance, position, light) or None."""
         prog = self.screen.program
@@ -31,16 +40,24 @@ class ShadingPass:
         sh, tr = spec.shading, spec.translucency
         textures = dict(inputs)
         u = {
-            "u_tan_half": camera.tan_half_fov, "u_view_inv": np.linalg.inv(view),
-            "u_key_dir": view[:3, :3] @ lights.key.direction, "u_key_radiance": lights.key.radiance,
-            "u_shadow_on": shadow is not None, "u_shadow_bias": lights.key.shadow_bias * particle_radius,
+            "u_tan_half": camera.tan_half_fov,
+            "u_view_inv": np.linalg.inv(view),
+            "u_key_dir": view[:3, :3] @ lights.key.direction,
+            "u_key_radiance": lights.key.radiance,
+            "u_shadow_on": shadow is not None,
+            "u_shadow_bias": lights.key.shadow_bias * particle_radius,
             "u_shadow_normal_offset": lights.key.shadow_normal_offset * particle_radius,
             "u_shadow_strength": lights.key.shadow_strength,
             "u_point_count": len(lights.points),
-            "u_ior": sh.ior, "u_specular": sh.specular, "u_shininess": sh.shininess,
-            "u_absorption": np.array(sh.absorption), "u_ambient": np.array(sh.ambient),
-            "u_sky": np.array(sh.sky_color), "u_ground": np.array(sh.ground_color),
-            "u_background": np.array(spec.background), "u_exposure": sh.exposure,
+            "u_ior": sh.ior,
+            "u_specular": sh.specular,
+            "u_shininess": sh.shininess,
+            "u_absorption": np.array(sh.absorption),
+            "u_ambient": np.array(sh.ambient),
+            "u_sky": np.array(sh.sky_color),
+            "u_ground": np.array(sh.ground_color),
+            "u_background": np.array(spec.background),
+            "u_exposure": sh.exposure,
             "u_tsm_on": tsm is not None,
         }
         if shadow is not None:
@@ -52,11 +69,18 @@ class ShadingPass:
         if tsm is not None:
             tsm_cam, irradiance, position, light = tsm
             textures.update({"u_tsm_irradiance": irradiance, "u_tsm_position": position})
-            u.update({"u_tsm_view_proj": tsm_cam.view_proj, "u_tsm_light_pos": light.position,
-                      "u_tsm_texel_scale": TranslucentShadowMapPass.texel_scale(tsm_cam),
-                      "u_tsm_filter_radius": tr.filter_radius, "u_tsm_samples": tr.samples,
-                      "u_sigma_a": np.array(tr.sigma_a), "u_sigma_s": np.array(tr.sigma_s_prime),
-                      "u_tsm_strength": tr.strength})
+            u.update(
+                {
+                    "u_tsm_view_proj": tsm_cam.view_proj,
+                    "u_tsm_light_pos": light.position,
+                    "u_tsm_texel_scale": TranslucentShadowMapPass.texel_scale(tsm_cam),
+                    "u_tsm_filter_radius": tr.filter_radius,
+                    "u_tsm_samples": tr.samples,
+                    "u_sigma_a": np.array(tr.sigma_a),
+                    "u_sigma_s": np.array(tr.sigma_s_prime),
+                    "u_tsm_strength": tr.strength,
+                }
+            )
         else:
             textures["u_tsm_irradiance"] = textures["u_tsm_position"] = inputs["u_fluid_depth"]
         pos_view = [(view @ np.append(p.position, 1.0))[:3] for p in lights.points]

@@ -12,8 +12,11 @@ from __future__ import annotations
 
 from ..gpu import ScreenPass, Target
 
-FRAGMENTS = {"gaussian": "smooth_gaussian.frag", "bilateral": "smooth_bilateral.frag",
-             "narrow_range": "smooth_narrow_range.frag"}
+FRAGMENTS = {
+    "gaussian": "smooth_gaussian.frag",
+    "bilateral": "smooth_bilateral.frag",
+    "narrow_range": "smooth_narrow_range.frag",
+}
 
 
 class SmoothingPass:
@@ -22,12 +25,15 @@ class SmoothingPass:
         self.screen = ScreenPass(gl, FRAGMENTS[filter_name]) if filter_name in FRAGMENTS else None
 
     def uniforms(self, spec, particle_radius: float, camera) -> dict:
-        return {"u_radius_world": spec.radius * particle_radius,
-                "u_px_per_unit": camera.pixels_per_unit_at_unit_depth,
-                "u_max_px": spec.max_radius_px, "u_max_taps": spec.max_taps,
-                "u_sigma_depth": spec.bilateral_sigma * particle_radius,
-                "u_delta": spec.range_delta * particle_radius,
-                "u_mu": spec.range_mu * particle_radius}
+        return {
+            "u_radius_world": spec.radius * particle_radius,
+            "u_px_per_unit": camera.pixels_per_unit_at_unit_depth,
+            "u_max_px": spec.max_radius_px,
+            "u_max_taps": spec.max_taps,
+            "u_sigma_depth": spec.bilateral_sigma * particle_radius,
+            "u_delta": spec.range_delta * particle_radius,
+            "u_mu": spec.range_mu * particle_radius,
+        }
 
     def run(self, depth: Target, spare: Target, spec, particle_radius: float, camera) -> Target:
         """Smooth `depth["depth"]`; returns whichever of the two targets holds the result."""

@@ -15,8 +15,9 @@ class ThicknessPass:
         self.ctx = gl.ctx
         self.program = splat_program(gl, kind, "thickness.frag")
 
-    def run(self, geometry: SplatGeometry, camera, front_depth: moderngl.Texture, tint_depth: float,
-            target: Target) -> Target:
+    def run(
+        self, geometry: SplatGeometry, camera, front_depth: moderngl.Texture, tint_depth: float, target: Target
+    ) -> Target:
         target.use_and_clear()
         self.ctx.viewport = (0, 0, *target.size)
         self.ctx.disable(moderngl.DEPTH_TEST)

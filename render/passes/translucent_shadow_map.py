@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 import moderngl
+import numpy as np
 
 from ..camera import point_light_camera
 from ..gpu import Target, set_uniform

@@ -6,7 +6,6 @@ A scheme subclasses `SchemeBase` and adds its pressure (`pressure_pair` for diag
 `substep`, `dt_limits`). Non-pressure physics stays in the terms, as SPlisHSPlasH keeps it.
 """
 
-
 import math
 from typing import NamedTuple
 
@@ -155,8 +154,15 @@ class SchemeBase(Part):
             ti.atomic_max(self._a2[None], a2)
             rho = s.density[i]
             x2 = s.position[i].norm_sqr()
-            bad = not_finite(v2) or not_finite(a2) or not_finite(rho) or not_finite(x2) or (
-                v2 > 1e30) or (a2 > 1e30) or (x2 > 1e30)
+            bad = (
+                not_finite(v2)
+                or not_finite(a2)
+                or not_finite(rho)
+                or not_finite(x2)
+                or (v2 > 1e30)
+                or (a2 > 1e30)
+                or (x2 > 1e30)
+            )
             if bad:
                 ti.atomic_max(self._bad[None], i)
         return ti.math.vec4(self._v2[None], self._a2[None], 0.0, ti.cast(self._bad[None], ti.f32))

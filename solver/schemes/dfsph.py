@@ -31,15 +31,14 @@ among them: every density solve rewrites it (warm start or reset) before anythin
 Stable step: dt ≤ cfl · spacing / max |v| and the force limit; no sound speed.
 """
 
-
 import math
 
 import taichi as ti
 
 from pipeline.cache import Attribute
 
-from ..state import LIQUID
 from ..parts import Part
+from ..state import LIQUID
 from .base import SchemeBase
 
 FactorSums = ti.types.vector(5, ti.f32)  # ρ, Σ V_j ∇W_ij (3), Σ_liquid |V_j ∇W_ij|²
@@ -50,18 +49,34 @@ MIN_NEIGHBOURS_DIVERGENCE = 20  # fewer (3D): a splash or surface particle, left
 @ti.data_oriented
 class Dfsph(SchemeBase):
     name = "dfsph"
-    fields = {"dfsph_alpha": (ti.f32, 0), "dfsph_kappa": (ti.f32, 0), "dfsph_kappa_v": (ti.f32, 0),
-              "dfsph_step": (ti.f32, 0), "dfsph_dv": (ti.f32, 3)}
+    fields = {
+        "dfsph_alpha": (ti.f32, 0),
+        "dfsph_kappa": (ti.f32, 0),
+        "dfsph_kappa_v": (ti.f32, 0),
+        "dfsph_step": (ti.f32, 0),
+        "dfsph_dv": (ti.f32, 3),
+    }
     # what the next substep's warm start reads: the frame carries it (bit-identical resume)
     attributes = (
-        Attribute("dfsph_kappa", "float32", (), "m^2/s^2",
-                  "DFSPH density-solve stiffness kappa = p/rho0 summed over the last substep (warm start)"),
-        Attribute("dfsph_kappa_v", "float32", (), "m^2/s",
-                  "DFSPH divergence-solve stiffness times the step, summed over the last substep (warm start)"),
+        Attribute(
+            "dfsph_kappa",
+            "float32",
+            (),
+            "m^2/s^2",
+            "DFSPH density-solve stiffness kappa = p/rho0 summed over the last substep (warm start)",
+        ),
+        Attribute(
+            "dfsph_kappa_v",
+            "float32",
+            (),
+            "m^2/s",
+            "DFSPH divergence-solve stiffness times the step, summed over the last substep (warm start)",
+        ),
     )
 
-    def __init__(self, params, ctx, parts: list, *, sound_speed: float = 0.0, cfl: float = 0.4,
-                 force_factor: float = 0.25):
+    def __init__(
+        self, params, ctx, parts: list, *, sound_speed: float = 0.0, cfl: float = 0.4, force_factor: float = 0.25
+    ):
         super().__init__(ctx, parts)
         self.params = params
         self.cfl = float(params.cfl)
@@ -69,8 +84,12 @@ class Dfsph(SchemeBase):
         self.sound_speed = 0.0
         self.err = ti.field(ti.f64, ())
         self.count = ti.field(ti.i32, ())
-        self.last: dict = {"density_iterations": 0, "divergence_iterations": 0, "density_error": 0.0,
-                           "divergence_error": 0.0}
+        self.last: dict = {
+            "density_iterations": 0,
+            "divergence_iterations": 0,
+            "density_error": 0.0,
+            "divergence_error": 0.0,
+        }
         self.totals = {"density_iterations": 0, "divergence_iterations": 0, "substeps": 0}
         self._last_dt = None
         self._own_dt = None  # the scheme's own stable step (its dt_limits), last asked

@@ -3,5 +3,7 @@
 from .dfsph import Dfsph
 from .wcsph import Wcsph
 
-SCHEMES = {"wcsph": Wcsph,  # seed eq. 10 EOS
-           "dfsph": Dfsph}  # Bender & Koschier 2015/2017, divergence-free + constant density
+SCHEMES = {
+    "wcsph": Wcsph,  # seed eq. 10 EOS
+    "dfsph": Dfsph,
+}  # Bender & Koschier 2015/2017, divergence-free + constant density

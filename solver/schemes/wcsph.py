@@ -12,7 +12,6 @@ particle's pressure and density (a pressure-mirroring boundary); with it they ca
 nearest liquid's (section 3.2.2).
 """
 
-
 import math
 
 import numpy as np
@@ -31,7 +30,7 @@ class Wcsph(SchemeBase):
     def __init__(self, params, ctx, parts: list, *, sound_speed: float, cfl: float, force_factor: float):
         super().__init__(ctx, parts)
         self.sound_speed = float(sound_speed)
-        self.stiffness = self.sound_speed ** 2
+        self.stiffness = self.sound_speed**2
         self.clamp_negative = bool(params.clamp_negative)
         self.cfl, self.force_factor = cfl, force_factor
 
@@ -48,11 +47,20 @@ class Wcsph(SchemeBase):
             liquid = layout.arrays["phase"] != 2
         pos = layout.arrays["position"]
         height = float(pos[liquid, 1].max() - spec.domain.min[1]) if liquid.any() else 0.0
-        speed = max(math.sqrt(2 * g * max(height, 0.0)),
-                    float(np.linalg.norm(layout.arrays["velocity"], axis=1).max(initial=0.0)))
+        speed = max(
+            math.sqrt(2 * g * max(height, 0.0)),
+            float(np.linalg.norm(layout.arrays["velocity"], axis=1).max(initial=0.0)),
+        )
         if speed <= 0:
-            raise ShotError([ShotProblem(shot.path, "solver.wcsph.sound_speed",
-                                         "a sound speed in m/s (no gravity or initial speed to derive it from)")])
+            raise ShotError(
+                [
+                    ShotProblem(
+                        shot.path,
+                        "solver.wcsph.sound_speed",
+                        "a sound speed in m/s (no gravity or initial speed to derive it from)",
+                    )
+                ]
+            )
         return 10.0 * speed
 
     # ------------------------------------------------------------ pressure (density: SchemeBase)

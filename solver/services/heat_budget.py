@@ -31,8 +31,16 @@ from ..state import LIQUID
 class ThermalTables:
     """Per-object thermal constants on the device (objects and colliders by `object` index)."""
 
-    names = ("specific_heat", "conductivity", "melting_k", "latent_heat", "flash_k", "emissivity",
-             "absorption", "rho_c")
+    names = (
+        "specific_heat",
+        "conductivity",
+        "melting_k",
+        "latent_heat",
+        "flash_k",
+        "emissivity",
+        "absorption",
+        "rho_c",
+    )
 
     def __init__(self, rows: list[dict]):
         for name in self.names:
@@ -50,15 +58,33 @@ def thermal_rows(objects: tuple, shot) -> list[dict]:
     for obj in objects:
         if obj["kind"] == "object":
             m = shot.materials[obj["name"]]
-            rows.append(dict(specific_heat=m.specific_heat, conductivity=m.conductivity,
-                             melting_k=m.melting_point_c + ZERO_CELSIUS, latent_heat=m.latent_heat,
-                             flash_k=m.flash_point_c + ZERO_CELSIUS, emissivity=m.emissivity,
-                             absorption=m.absorption, rho_c=m.density * m.specific_heat))
+            rows.append(
+                dict(
+                    specific_heat=m.specific_heat,
+                    conductivity=m.conductivity,
+                    melting_k=m.melting_point_c + ZERO_CELSIUS,
+                    latent_heat=m.latent_heat,
+                    flash_k=m.flash_point_c + ZERO_CELSIUS,
+                    emissivity=m.emissivity,
+                    absorption=m.absorption,
+                    rho_c=m.density * m.specific_heat,
+                )
+            )
         else:
             col = colliders.get(obj["name"])
             k = col.conductivity if col is not None and col.conductivity is not None else 0.0
-            rows.append(dict(specific_heat=1.0, conductivity=k, melting_k=0.0, latent_heat=0.0, flash_k=1e30,
-                             emissivity=0.0, absorption=0.0, rho_c=0.0))
+            rows.append(
+                dict(
+                    specific_heat=1.0,
+                    conductivity=k,
+                    melting_k=0.0,
+                    latent_heat=0.0,
+                    flash_k=1e30,
+                    emissivity=0.0,
+                    absorption=0.0,
+                    rho_c=0.0,
+                )
+            )
     return rows
 
 
@@ -68,8 +94,13 @@ class HeatBudget(Service):
     phase = Phase.HEAT
     fields = {"heat_rate": (ti.f32, 0), "enthalpy": (ti.f64, 0)}
     attributes = (
-        Attribute("enthalpy", "float64", (), "J/kg",
-                  "specific enthalpy from the solid at its melting point (latent heat included)"),
+        Attribute(
+            "enthalpy",
+            "float64",
+            (),
+            "J/kg",
+            "specific enthalpy from the solid at its melting point (latent heat included)",
+        ),
     )
 
     def __init__(self, ctx):
@@ -124,7 +155,7 @@ class HeatBudget(Service):
         """Initial condition: dynamic particles' temperatures (K), enthalpy to match."""
         s = self.ctx.state
         t = s.temperature.to_numpy()
-        t[s.n_boundary: s.n] = kelvin
+        t[s.n_boundary : s.n] = kelvin
         s.temperature.from_numpy(t)
         self.init_enthalpy()
 
@@ -170,5 +201,5 @@ class HeatBudget(Service):
     def energy(self) -> float:
         """Σ m h over the dynamic particles (J, relative to the solids at their melting points)."""
         s = self.ctx.state
-        m = s.mass.to_numpy()[s.n_boundary: s.n].astype(np.float64)
-        return float(np.dot(m, s.enthalpy.to_numpy()[s.n_boundary: s.n]))
+        m = s.mass.to_numpy()[s.n_boundary : s.n].astype(np.float64)
+        return float(np.dot(m, s.enthalpy.to_numpy()[s.n_boundary : s.n]))

@@ -21,7 +21,8 @@ class ObjectTables(Service):
         rest_density = ctx.layout.rest_density
         viscosity_tables = [
             [(t + ZERO_CELSIUS, mu) for t, mu in m.viscosity_table] if m is not None else NO_VISCOSITY
-            for m in ctx.materials]
+            for m in ctx.materials
+        ]
         k = len(rest_density)
         self.count = k
         self.rest_density = ti.field(ti.f32, k)

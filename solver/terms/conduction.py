@@ -18,25 +18,27 @@ Reads: position, mass, density, h, temperature, object. Writes: heat_rate.
 Stable step: dt ≤ f ρ c h² / k (f = solver.thermal_factor, h the finest spacing).
 """
 
-
 import math
 
 import numpy as np
 import taichi as ti
 
+from pipeline.shot.terms.conduction import ConductionParams
+
 from ..parts import Phase, Role
 from ..services.heat_budget import HeatBudget
 from .base import Term
-from pipeline.shot.terms.conduction import ConductionParams
 
 
 def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
     """dW/dr of the scheme's gradient kernel (numpy twin of kernels.py: spiky or cubic spline)."""
     if kernel == "mcg03":
-        return np.where(r < h, -45.0 / (math.pi * h ** 6) * (h - r) ** 2, 0.0)
+        return np.where(r < h, -45.0 / (math.pi * h**6) * (h - r) ** 2, 0.0)
     q = r / h
-    sigma = 8.0 / (math.pi * h ** 3)
-    return np.where(q <= 0.5, sigma * 6 * (3 * q * q - 2 * q) / h, np.where(q <= 1.0, -sigma * 6 * (1 - q) ** 2 / h, 0.0))
+    sigma = 8.0 / (math.pi * h**3)
+    return np.where(
+        q <= 0.5, sigma * 6 * (3 * q * q - 2 * q) / h, np.where(q <= 1.0, -sigma * 6 * (1 - q) ** 2 / h, 0.0)
+    )
 
 
 def lattice_laplacian_factor(kernel: str, support_factor: float, eta: float) -> float:
@@ -51,7 +53,7 @@ def lattice_laplacian_factor(kernel: str, support_factor: float, eta: float) -> 
     volume = 1.0 / kernel_w(kernel, r, h).sum()
     m = r > 0
     f = r[m] * kernel_derivative(kernel, r[m], h) / (r[m] ** 2 + (eta * h) ** 2)
-    return float(np.sum(volume * 2.0 * (-g[m, 0] ** 2) * f) / 2.0)
+    return float(np.sum(volume * 2.0 * (-(g[m, 0] ** 2)) * f) / 2.0)
 
 
 @ti.data_oriented
@@ -71,7 +73,7 @@ class Conduction(Term):
         objects = [r for r in rows if r["rho_c"] > 0]
         k_max = max([r["conductivity"] for r in rows] + [0.0])
         rho_c = min(r["rho_c"] for r in objects)
-        self.limit = (ctx.solver.thermal_factor * rho_c * ctx.min_spacing ** 2 / k_max) if k_max > 0 else float("inf")
+        self.limit = (ctx.solver.thermal_factor * rho_c * ctx.min_spacing**2 / k_max) if k_max > 0 else float("inf")
 
     @ti.kernel
     def conduct(self):
@@ -101,4 +103,3 @@ class Conduction(Term):
 
     def dt_limit(self) -> tuple[float, str]:
         return self.limit, self.name
-

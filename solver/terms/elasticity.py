@@ -27,19 +27,18 @@ Reads: position, velocity, mass, temperature, phase, object, id. Writes: velocit
 its solid particles.
 """
 
-
 import math
 
 import numpy as np
 import taichi as ti
 
 from pipeline.constants import ZERO_CELSIUS
+from pipeline.shot.terms.elasticity import ElasticityParams
 
 from ..contact import contact
 from ..parts import Phase
 from ..state import BOUNDARY, LIQUID, SOLID
 from .base import Term
-from pipeline.shot.terms.elasticity import ElasticityParams
 
 MAX_REST_NEIGHBOURS = 64
 
@@ -56,15 +55,19 @@ class Elasticity(Term):
 
         rest = ctx.rest
         names = [o["name"] for o in ctx.objects]
-        wanted = set(params.objects) if params.objects is not None else {
-            o["name"] for o in ctx.objects if o["kind"] == "object"}
+        wanted = (
+            set(params.objects)
+            if params.objects is not None
+            else {o["name"] for o in ctx.objects if o["kind"] == "object"}
+        )
         unknown = wanted - set(names)
         if unknown:
             raise ValueError(f"terms.elasticity.objects: no object named {sorted(unknown)}")
         chosen = [k for k, o in enumerate(ctx.objects) if o["name"] in wanted and o["kind"] == "object"]
         nb = int(np.count_nonzero(rest["phase"] == BOUNDARY))
-        sel = np.nonzero((np.arange(len(rest["id"])) >= nb) & (rest["phase"] == SOLID)
-                         & np.isin(rest["object"], chosen))[0]
+        sel = np.nonzero(
+            (np.arange(len(rest["id"])) >= nb) & (rest["phase"] == SOLID) & np.isin(rest["object"], chosen)
+        )[0]
         self.count = len(sel)
         k_obj = max(len(ctx.objects), 1)
         e0 = np.zeros(k_obj, np.float32)
@@ -129,8 +132,9 @@ class Elasticity(Term):
         for i, js in enumerate(lists):
             js = [j for j in js if j != i and obj[j] == obj[i] and np.linalg.norm(x[j] - x[i]) < h[i]]
             if len(js) > MAX_REST_NEIGHBOURS:
-                raise ValueError(f"elasticity: a solid particle has {len(js)} rest neighbours "
-                                 f"(at most {MAX_REST_NEIGHBOURS})")
+                raise ValueError(
+                    f"elasticity: a solid particle has {len(js)} rest neighbours (at most {MAX_REST_NEIGHBOURS})"
+                )
             cnt[i] = len(js)
             nbr[i, : len(js)] = js
         self.rest_x.from_numpy(x.astype(np.float32))
@@ -225,7 +229,9 @@ class Elasticity(Term):
                     b = self.nbr[a, n]
                     j = self.index[b]
                     if s.phase[j] != LIQUID:
-                        f += self.volume[a] * (self.P[a] @ self.g[a, n]) - self.volume[b] * (self.P[b] @ self.g_rev[a, n])
+                        f += self.volume[a] * (self.P[a] @ self.g[a, n]) - self.volume[b] * (
+                            self.P[b] @ self.g_rev[a, n]
+                        )
                         if ti.static(self.c_hg > 0):
                             Xji = self.rest_x[b] - self.rest_x[a]
                             r0 = Xji.norm()
@@ -287,8 +293,9 @@ def quadratic_gradient_weights(x, nbr, cnt, h, kernel: str, ridge: float = 1e-4)
     d = (x[j] - x[:, None, :]) / h[:, None, None]  # (n, K, 3), scaled by the support
     r = np.linalg.norm(d, axis=2)
     w = np.where(valid, kernel_w(kernel, r, 1.0), 0.0)
-    phi = np.concatenate([d, d ** 2, d[..., [0]] * d[..., [1]], d[..., [1]] * d[..., [2]],
-                          d[..., [0]] * d[..., [2]]], axis=2)  # (n, K, 9)
+    phi = np.concatenate(
+        [d, d**2, d[..., [0]] * d[..., [1]], d[..., [1]] * d[..., [2]], d[..., [0]] * d[..., [2]]], axis=2
+    )  # (n, K, 9)
     M = np.einsum("nk,nka,nkb->nab", w, phi, phi)
     scale = np.trace(M[:, :3, :3], axis1=1, axis2=2)[:, None] / 3.0
     reg = np.zeros((n, 9, 9))

@@ -11,16 +11,15 @@ share of a flat face). A particle colder than the ambient absorbs.
 Reads: temperature, object, surface_area. Writes: heat_rate.
 """
 
-
 import taichi as ti
 
 from pipeline.constants import STEFAN_BOLTZMANN, ZERO_CELSIUS
+from pipeline.shot.terms.emission import EmissionParams
 
 from ..parts import Phase, Role
 from ..services.heat_budget import HeatBudget
 from ..services.surface import SurfaceField
 from .base import Term
-from pipeline.shot.terms.emission import EmissionParams
 
 
 @ti.data_oriented
@@ -41,7 +40,7 @@ class Emission(Term):
     @ti.kernel
     def emit(self):
         s, t = self.ctx.state, self.budget.tables
-        ta4 = self.ambient ** 4
+        ta4 = self.ambient**4
         for i in range(s.n_boundary, s.n):
             a = s.surface_area[i]
             if a > 0.0:

@@ -18,17 +18,17 @@ Reads: position, velocity, mass, density, phase, object, normal. Writes: density
 pressure of solid particles, ghost_velocity, nearest_liquid.
 """
 
-
 import numpy as np
 import taichi as ti
+
+from pipeline.shot.terms.ghost import GhostParams
 
 from ..parts import Phase
 from ..services.object_tables import ObjectTables
 from ..state import LIQUID
 from .base import Term
-from pipeline.shot.terms.ghost import GhostParams
 
-NO_LIQUID = (1 << 62)
+NO_LIQUID = 1 << 62
 KEY_BITS = 32
 
 

@@ -28,7 +28,6 @@ takes one forward-Euler step of the same operator instead of the CG solve. No dt
 Reads: position, velocity, mass, density, temperature, object, normal, depth. Writes: velocity, mu.
 """
 
-
 import math
 
 import numpy as np
@@ -58,8 +57,14 @@ class ImplicitViscosity(ExplicitViscosity):
         self.ap = ti.Vector.field(3, ti.f32, cap)
         self.pre = ti.Matrix.field(3, 3, ti.f32, cap)
         self.sums = ti.field(ti.f64, 4)
-        self.cg_stats = {"solves": 0, "explicit_steps": 0, "iterations": 0, "max_iterations": 0,
-                      "unconverged": 0, "last_residual": 0.0}
+        self.cg_stats = {
+            "solves": 0,
+            "explicit_steps": 0,
+            "iterations": 0,
+            "max_iterations": 0,
+            "unconverged": 0,
+            "last_residual": 0.0,
+        }
 
     # ------------------------------------------------------------ the operator
     @ti.func
@@ -190,7 +195,7 @@ class ImplicitViscosity(ExplicitViscosity):
     # ------------------------------------------------------------ the hook
     def explicit_limit(self) -> float:
         nu = float(self.mu_max[None])
-        return float("inf") if nu <= 0 else self.viscous_factor * self.ctx.min_spacing ** 2 / nu
+        return float("inf") if nu <= 0 else self.viscous_factor * self.ctx.min_spacing**2 / nu
 
     def after_velocity(self, dt: float):
         if self.auto and dt <= self.explicit_limit():
@@ -201,7 +206,7 @@ class ImplicitViscosity(ExplicitViscosity):
         rr = float(self.residual_norm())
         # |r| <= tol |m v*|, with a floor for a fluid at rest (1e-9 m/s on the mean particle mass)
         n = max(self.ctx.state.n_dynamic, 1)
-        target2 = max(self.tolerance ** 2 * scale2, n * (1e-9 * self._mean_mass()) ** 2)
+        target2 = max(self.tolerance**2 * scale2, n * (1e-9 * self._mean_mass()) ** 2)
         rz = float(self.precondition())
         it, beta = 0, 0.0
         while rr > target2 and it < self.max_iterations:
@@ -223,7 +228,7 @@ class ImplicitViscosity(ExplicitViscosity):
     def _mean_mass(self) -> float:
         if not hasattr(self, "_mass"):
             s = self.ctx.state
-            m = s.mass.to_numpy()[s.n_boundary: s.n]
+            m = s.mass.to_numpy()[s.n_boundary : s.n]
             self._mass = float(np.mean(m)) if len(m) else 1.0
         return self._mass
 

@@ -16,14 +16,14 @@ Reads: enthalpy, temperature, phase, object, mass. Writes: phase, velocity, norm
 particles), and removes evaporated particles.
 """
 
-
 import taichi as ti
+
+from pipeline.shot.terms.phase_change import PhaseChangeParams
 
 from ..parts import Phase, Role
 from ..services.heat_budget import HeatBudget
 from ..state import LIQUID, SOLID
 from .base import Term
-from pipeline.shot.terms.phase_change import PhaseChangeParams
 
 
 @ti.data_oriented
@@ -114,9 +114,13 @@ class PhaseChange(Term):
 
     def summary(self) -> dict:
         """Counts since the start of the run, and what the vapour took away."""
-        return {"melted": int(self.melted[None]), "solidified": int(self.solidified[None]),
-                "evaporated": self.counts["evaporated"], "removed_mass_kg": self.removed_mass,
-                "removed_enthalpy_j": self.removed_energy}
+        return {
+            "melted": int(self.melted[None]),
+            "solidified": int(self.solidified[None]),
+            "evaporated": self.counts["evaporated"],
+            "removed_mass_kg": self.removed_mass,
+            "removed_enthalpy_j": self.removed_energy,
+        }
 
     def stats(self) -> dict:
         return {"phase_change": self.summary()}

@@ -14,18 +14,18 @@ a_i is the material's absorption (the seed's δ). Reads: position, radius, mass,
 surface_area, surface_normal. Writes: heat_rate.
 """
 
-
 import math
 
 import numpy as np
 import taichi as ti
+
+from pipeline.shot.terms.radiation import RadiationParams
 
 from ..parts import Phase, Role
 from ..services.heat_budget import HeatBudget
 from ..services.surface import SurfaceField
 from ..visibility import CubeDepthMap
 from .base import Term
-from pipeline.shot.terms.radiation import RadiationParams
 
 
 @ti.func
@@ -51,8 +51,9 @@ class Radiation(Term):
         self.surface = ctx.require(SurfaceField)
         src = ctx.shot.spec.heat_sources
         self.count = len(src)
-        self.map = CubeDepthMap(ctx.state, [h.position for h in src], params.resolution, params.splat,
-                                params.bias, params.max_splat_texels)
+        self.map = CubeDepthMap(
+            ctx.state, [h.position for h in src], params.resolution, params.splat, params.bias, params.max_splat_texels
+        )
         self.power = ti.field(ti.f32, self.count)
         self.radius = ti.field(ti.f32, self.count)
         self.kernel_falloff = ti.field(ti.i32, self.count)

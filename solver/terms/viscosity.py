@@ -16,15 +16,14 @@ Reads: position, velocity, mass, density, temperature, object. Writes: mu (per p
 Stable step: dt ≤ f ρ h² / μ (explicit diffusion limit).
 """
 
-
-import numpy as np
 import taichi as ti
+
+from pipeline.shot.terms.viscosity import ViscosityParams
 
 from ..parts import Phase
 from ..services.object_tables import ObjectTables
 from ..state import LIQUID
 from .base import Term
-from pipeline.shot.terms.viscosity import ViscosityParams
 
 
 @ti.data_oriented
@@ -108,7 +107,7 @@ class ExplicitViscosity(Term):
         nu = float(self.mu_max[None])
         if nu <= 0:
             return float("inf"), self.name
-        return self.viscous_factor * self.ctx.min_spacing ** 2 / nu, self.name
+        return self.viscous_factor * self.ctx.min_spacing**2 / nu, self.name
 
 
 class Viscosity(ExplicitViscosity):

@@ -7,13 +7,13 @@ ghost velocity (eq. 16, the seed's stickiness control); without ghost velocities
 liquid neighbours only (a static wall's zero velocity would act as a no-slip drag every substep). Reads: velocity, mass, density. Writes: velocity.
 """
 
-
 import taichi as ti
+
+from pipeline.shot.terms.xsph import XsphParams
 
 from ..parts import Phase, Role
 from ..state import LIQUID
 from .base import Term
-from pipeline.shot.terms.xsph import XsphParams
 
 
 @ti.data_oriented

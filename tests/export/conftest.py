@@ -39,8 +39,11 @@ def validation_errors(stage) -> list[str]:
     validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
     assert len(validators) >= 20, f"only {len(validators)} validators registered"
     found = UsdValidation.ValidationContext(validators).Validate(stage)
-    return [f"{e.GetType().displayName} {e.GetName()}: {e.GetMessage()}" for e in found
-            if e.GetType() in (UsdValidation.ValidationErrorType.Error, UsdValidation.ValidationErrorType.Warn)]
+    return [
+        f"{e.GetType().displayName} {e.GetName()}: {e.GetMessage()}"
+        for e in found
+        if e.GetType() in (UsdValidation.ValidationErrorType.Error, UsdValidation.ValidationErrorType.Warn)
+    ]
 
 
 def has_pyopenvdb(python: str = VDB_PYTHON) -> bool:
@@ -50,14 +53,16 @@ def has_pyopenvdb(python: str = VDB_PYTHON) -> bool:
         return False
 
 
-needs_pyopenvdb = pytest.mark.skipif(not has_pyopenvdb(), reason=f"{VDB_PYTHON} lacks pyopenvdb: "
-                                     "apt-get install python3-openvdb (make system does)")
+needs_pyopenvdb = pytest.mark.skipif(
+    not has_pyopenvdb(), reason=f"{VDB_PYTHON} lacks pyopenvdb: apt-get install python3-openvdb (make system does)"
+)
 
 
 def read_vdb(paths: list[Path]) -> list[dict]:
     """Read .vdb files back with OpenVDB itself (in its own interpreter): grids, classes, sums."""
-    proc = subprocess.run([VDB_PYTHON, str(HERE / "vdb_read.py"), *map(str, paths)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [VDB_PYTHON, str(HERE / "vdb_read.py"), *map(str, paths)], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
 

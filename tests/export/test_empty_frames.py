@@ -16,8 +16,17 @@ from .conftest import needs_pyopenvdb, read_vdb, validation_errors
 @pytest.fixture(scope="module")
 def evaporating(tmp_path_factory):
     folder = tmp_path_factory.mktemp("evaporating")
-    manifest = Manifest(shot_name="synthetic", shot_hash="0" * 64, code_version="test", fps=30.0,
-                        frame_start=1, frame_end=2, attributes=CORE_ATTRIBUTES, solver={}, objects=OBJECTS)
+    manifest = Manifest(
+        shot_name="synthetic",
+        shot_hash="0" * 64,
+        code_version="test",
+        fps=30.0,
+        frame_start=1,
+        frame_end=2,
+        attributes=CORE_ATTRIBUTES,
+        solver={},
+        objects=OBJECTS,
+    )
     writer = CacheWriter(folder, manifest)
     rng = np.random.default_rng(0)
     full = frame_arrays(0, 200, 0.004, 50, rng)
@@ -45,4 +54,4 @@ def test_vdb_grids_go_empty(evaporating, tmp_path):
     assert first["grids"]["density"]["active"] > 0
     assert set(second["grids"]) == {"density", "temperature", "vel"}
     assert all(g["active"] == 0 for g in second["grids"].values())
-    assert figures["mass_kg"] == pytest.approx(first["grids"]["density"]["sum"] * 0.004 ** 3, rel=1e-6)
+    assert figures["mass_kg"] == pytest.approx(first["grids"]["density"]["sum"] * 0.004**3, rel=1e-6)

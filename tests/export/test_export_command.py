@@ -35,7 +35,9 @@ def test_export_a_frame_range(tallow_cmd, shot_file, tmp_path):
 def test_run_stages_with_a_missing_vdb_interpreter(tallow_cmd, shot_file, tmp_path):
     out = tmp_path / "run"
     write_synthetic_cache(out / "cache", particles=100, boundary=0)
-    shot_file.write_text(shot_file.read_text().replace('voxel_size = 0.004', 'voxel_size = 0.004\npython = "/nonexistent/python3"'))
+    shot_file.write_text(
+        shot_file.read_text().replace("voxel_size = 0.004", 'voxel_size = 0.004\npython = "/nonexistent/python3"')
+    )
     proc = run(tallow_cmd, "run", shot_file, "--out", out, "--stages", "vdb")
     assert proc.returncode == 1
     assert "apt-get install python3-openvdb" in proc.stderr and "/nonexistent/python3" in proc.stderr

@@ -28,7 +28,7 @@ def test_mass_is_conserved_for_scattered_particles_of_mixed_support():
 @pytest.mark.parametrize("shift", [0.0, 0.3 * DX, 0.5 * DX])
 def test_a_uniform_lattice_gives_its_density_inside(shift):
     position = lattice(16, DX, shift)
-    mass = np.full(len(position), RHO * DX ** 3)  # one particle per voxel volume
+    mass = np.full(len(position), RHO * DX**3)  # one particle per voxel volume
     block = splat(position, mass, np.full(len(position), 2 * DX), DX)
     inner = block.density[6:-6, 6:-6, 6:-6]
     np.testing.assert_allclose(inner, RHO, rtol=1e-5)
@@ -37,8 +37,14 @@ def test_a_uniform_lattice_gives_its_density_inside(shift):
 def test_temperature_and_velocity_are_mass_weighted_means():
     position = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     mass = np.array([1.0, 3.0])
-    block = splat(position, mass, np.full(2, 2 * DX), DX, temperature=np.array([300.0, 400.0]),
-                  velocity=np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]]))
+    block = splat(
+        position,
+        mass,
+        np.full(2, 2 * DX),
+        DX,
+        temperature=np.array([300.0, 400.0]),
+        velocity=np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]]),
+    )
     filled = block.density > 0
     np.testing.assert_allclose(block.temperature[filled], 375.0, rtol=1e-6)
     np.testing.assert_allclose(block.velocity[filled], np.broadcast_to([0.25, 1.5, 0.0], (filled.sum(), 3)), rtol=1e-6)
@@ -53,7 +59,7 @@ def test_the_kernel_reaches_the_support_and_falls_off():
     filled = np.argwhere(block.density > 0) + origin
     r = np.arange(-3, 4)
     cube = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
-    inside = cube[(cube ** 2).sum(1) < 4]  # voxel centres closer than h = 2 dx (q < 1)
+    inside = cube[(cube**2).sum(1) < 4]  # voxel centres closer than h = 2 dx (q < 1)
     assert sorted(map(tuple, filled)) == sorted(map(tuple, inside))
     distance = np.sqrt(((np.argwhere(block.density > 0) + origin) ** 2).sum(1))
     values = block.density[block.density > 0]

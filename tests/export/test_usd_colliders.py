@@ -48,8 +48,13 @@ def test_meshes_are_closed_and_face_outward(shot_file):
 def test_colliders_can_be_left_out(cache, shot_file, tmp_path):
     reader, _ = cache
     shot = load_shot(shot_file)
-    spec = shot.spec.model_copy(update={"export": shot.spec.export.model_copy(
-        update={"usd": shot.spec.export.usd.model_copy(update={"colliders": False})})})
+    spec = shot.spec.model_copy(
+        update={
+            "export": shot.spec.export.model_copy(
+                update={"usd": shot.spec.export.usd.model_copy(update={"colliders": False})}
+            )
+        }
+    )
     shot = type(shot)(path=shot.path, spec=spec, materials=shot.materials, assets=shot.assets, hash=shot.hash)
     stage = Usd.Stage.Open(export_usd(reader, tmp_path, spec.export.usd, shot=shot)["entry"])
     assert not stage.GetPrimAtPath("/World/colliders")

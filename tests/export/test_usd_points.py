@@ -64,8 +64,9 @@ def test_every_sample_matches_the_cache(exported):
             np.testing.assert_allclose(np.asarray(points.GetWidthsAttr().Get(f)), 2 * want["radius"], rtol=1e-6)
             extent = np.asarray(points.GetExtentAttr().Get(f))
             r = want["radius"][:, None]
-            np.testing.assert_allclose(extent, [(want["position"] - r).min(0), (want["position"] + r).max(0)],
-                                       rtol=1e-6, atol=1e-7)
+            np.testing.assert_allclose(
+                extent, [(want["position"] - r).min(0), (want["position"] + r).max(0)], rtol=1e-6, atol=1e-7
+            )
 
 
 def test_primvars_values_and_units(exported):
@@ -73,7 +74,9 @@ def test_primvars_values_and_units(exported):
     api = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/fluid/blob"))
     for f, a in arrays.items():
         want = fluid(a, OBJECTS["blob"])
-        got = {n: np.asarray(api.GetPrimvar(n).Get(f)) for n in ("temperature", "temperature_c", "phase", "split_level")}
+        got = {
+            n: np.asarray(api.GetPrimvar(n).Get(f)) for n in ("temperature", "temperature_c", "phase", "split_level")
+        }
         np.testing.assert_array_equal(got["temperature"], want["temperature"])
         np.testing.assert_allclose(got["temperature_c"], want["temperature"] - 273.15, atol=1e-4)
         np.testing.assert_array_equal(got["phase"], want["phase"])
@@ -135,8 +138,9 @@ def test_frame_subset_and_reexport(cache, tmp_path):
     reader, arrays = cache
     export_usd(reader, tmp_path, UsdSpec(layout="clips"))
     calls = []
-    figures = export_usd(reader, tmp_path, UsdSpec(layout="clips"), frame_range=(1002, 1003),
-                         progress=lambda *a: calls.append(a))
+    figures = export_usd(
+        reader, tmp_path, UsdSpec(layout="clips"), frame_range=(1002, 1003), progress=lambda *a: calls.append(a)
+    )
     assert calls == [("usd", 1, 2, "frame 1002"), ("usd", 2, 2, "frame 1003")]
     stage = Usd.Stage.Open(figures["entry"])
     stage.Reload()

@@ -51,7 +51,7 @@ def test_density_integrates_to_the_fluid_mass(volumes):
     _, summaries, arrays, _, _ = volumes
     for s, a in zip(summaries, arrays.values()):
         mass = float(fluid(a)["mass"].sum(dtype=np.float64))  # boundary particles carry no fluid mass
-        assert s["grids"]["density"]["sum"] * DX ** 3 == pytest.approx(mass, rel=0.01)
+        assert s["grids"]["density"]["sum"] * DX**3 == pytest.approx(mass, rel=0.01)
     masses = [float(fluid(a)["mass"].sum()) for a in arrays.values()]
     assert len(set(np.round(masses, 9))) == len(masses)  # the count (and mass) changes every frame
 

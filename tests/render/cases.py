@@ -8,14 +8,17 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.cache import CORE_ATTRIBUTES, CacheReader, CacheWriter, Manifest
+from pipeline.constants import ZERO_CELSIUS as KELVIN
 from pipeline.shot.render import RenderSpec
 
 SPACING = 0.004  # m
 RHO = 900.0  # kg/m^3, paraffin
-from pipeline.constants import ZERO_CELSIUS as KELVIN
+
 SIZE = (160, 120)
-OBJECTS = [{"name": "wax", "kind": "object", "material": "paraffin"},
-           {"name": "slab", "kind": "collider", "material": None}]
+OBJECTS = [
+    {"name": "wax", "kind": "object", "material": "paraffin"},
+    {"name": "slab", "kind": "collider", "material": None},
+]
 MELT_C = {0: 55.0}
 
 
@@ -23,13 +26,20 @@ def particles(x, *, phase, temperature_c, split_level=None, velocity=None, obj=0
     x = np.asarray(x, "f4")
     n = len(x)
     level = np.zeros(n, "u1") if split_level is None else np.asarray(split_level, "u1")
-    spacing = SPACING / np.cbrt(2.0 ** level)  # a split halves the mass (seed eq. 26-27)
-    return {"id": np.arange(n, dtype="i8"), "position": x,
-            "velocity": np.zeros((n, 3), "f4") if velocity is None else np.asarray(velocity, "f4"),
-            "mass": (RHO * spacing ** 3).astype("f4"), "radius": (spacing / 2).astype("f4"),
-            "h": (2 * spacing).astype("f4"), "density": np.full(n, RHO, "f4"),
-            "temperature": np.full(n, temperature_c + KELVIN, "f4"), "phase": np.full(n, phase, "u1"),
-            "split_level": level, "object": np.full(n, obj, "i2")}
+    spacing = SPACING / np.cbrt(2.0**level)  # a split halves the mass (seed eq. 26-27)
+    return {
+        "id": np.arange(n, dtype="i8"),
+        "position": x,
+        "velocity": np.zeros((n, 3), "f4") if velocity is None else np.asarray(velocity, "f4"),
+        "mass": (RHO * spacing**3).astype("f4"),
+        "radius": (spacing / 2).astype("f4"),
+        "h": (2 * spacing).astype("f4"),
+        "density": np.full(n, RHO, "f4"),
+        "temperature": np.full(n, temperature_c + KELVIN, "f4"),
+        "phase": np.full(n, phase, "u1"),
+        "split_level": level,
+        "object": np.full(n, obj, "i2"),
+    }
 
 
 def merge(*parts: dict) -> dict[str, np.ndarray]:
@@ -68,9 +78,11 @@ def thread_with_split_levels():
     pts, levels, vel = [], [], []
     y = 0.037
     for level in range(4):
-        step = SPACING / np.cbrt(2.0 ** level)
+        step = SPACING / np.cbrt(2.0**level)
         for _ in range(4):
-            pts.append((0.0, y, 0.0)); levels.append(level); vel.append((0.0, -0.08 * (1 + level), 0.0))
+            pts.append((0.0, y, 0.0))
+            levels.append(level)
+            vel.append((0.0, -0.08 * (1 + level), 0.0))
             y -= step * 0.9
     thread = particles(np.array(pts), phase=1, temperature_c=65.0, split_level=levels, velocity=vel)
     return merge(blob, thread, slab())
@@ -89,8 +101,12 @@ def hot_cold_pair():
     return merge(cold, hot, slab())
 
 
-CASES = {"resting_pool": resting_pool, "thread_split_levels": thread_with_split_levels,
-         "droplet_on_slab": droplet_on_slab, "hot_cold_pair": hot_cold_pair}
+CASES = {
+    "resting_pool": resting_pool,
+    "thread_split_levels": thread_with_split_levels,
+    "droplet_on_slab": droplet_on_slab,
+    "hot_cold_pair": hot_cold_pair,
+}
 
 CAMERAS = {  # position, look_at
     "resting_pool": ((0.0, 0.07, 0.11), (0.0, 0.0, 0.0)),
@@ -102,19 +118,31 @@ CAMERAS = {  # position, look_at
 
 def case_spec(name: str, **overrides) -> RenderSpec:
     pos, at = CAMERAS[name]
-    raw = {"resolution": SIZE, "camera": {"position": pos, "look_at": at, "fov_deg": 40.0},
-           "colliders": {"mode": "particles"},
-           "lights": ({"name": "flame", "position": (0.03, 0.06, -0.04)},),
-           "key_light": {"shadow_resolution": 512},
-           "splats": {"shape": "ellipsoid" if name == "thread_split_levels" else "sphere"}}
+    raw = {
+        "resolution": SIZE,
+        "camera": {"position": pos, "look_at": at, "fov_deg": 40.0},
+        "colliders": {"mode": "particles"},
+        "lights": ({"name": "flame", "position": (0.03, 0.06, -0.04)},),
+        "key_light": {"shadow_resolution": 512},
+        "splats": {"shape": "ellipsoid" if name == "thread_split_levels" else "sphere"},
+    }
     raw.update(overrides)
     return RenderSpec.model_validate(raw)
 
 
 def write_case_cache(name: str, folder: Path) -> CacheReader:
     arrays = CASES[name]()
-    manifest = Manifest(shot_name=name, shot_hash="synthetic", code_version="tests", fps=24.0, frame_start=1,
-                        frame_end=1, attributes=CORE_ATTRIBUTES, solver={}, objects=OBJECTS)
+    manifest = Manifest(
+        shot_name=name,
+        shot_hash="synthetic",
+        code_version="tests",
+        fps=24.0,
+        frame_start=1,
+        frame_end=1,
+        attributes=CORE_ATTRIBUTES,
+        solver={},
+        objects=OBJECTS,
+    )
     writer = CacheWriter(folder, manifest, overwrite=True)
     writer.write_frame(1, arrays)
     writer.finalize("complete")

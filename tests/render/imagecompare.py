@@ -39,9 +39,11 @@ class Comparison:
         return self.warned > 0
 
     def __str__(self) -> str:
-        return (f"mean {self.mean:.2f} levels (limit {MEAN_LEVELS}), {100 * self.outliers:.3f}% pixels beyond "
-                f"{ERROR_LEVELS} levels (budget {100 * OUTLIER_BUDGET:.1f}%), {100 * self.warned:.2f}% beyond "
-                f"{WARN_LEVELS}")
+        return (
+            f"mean {self.mean:.2f} levels (limit {MEAN_LEVELS}), {100 * self.outliers:.3f}% pixels beyond "
+            f"{ERROR_LEVELS} levels (budget {100 * OUTLIER_BUDGET:.1f}%), {100 * self.warned:.2f}% beyond "
+            f"{WARN_LEVELS}"
+        )
 
 
 def compare(image: np.ndarray, reference: np.ndarray) -> Comparison:

@@ -22,8 +22,7 @@ def render_case(gl, name: str, arrays):
     from render.output import to_8bit
     from render.stage import render_arrays
 
-    result = render_arrays(gl, arrays, cases.case_spec(name), melt_by_object=cases.MELT_C,
-                           collider_objects={1})
+    result = render_arrays(gl, arrays, cases.case_spec(name), melt_by_object=cases.MELT_C, collider_objects={1})
     return to_8bit(result.beauty())
 
 

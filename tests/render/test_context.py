@@ -5,9 +5,9 @@ import ctypes.util
 import numpy as np
 import pytest
 
-from render.camera import view_camera
-from render.context import create_context, shader_source
 from pipeline.shot.render import CameraSpec
+from render.camera import view_camera
+from render.context import shader_source
 
 
 def test_egl_context_reports_its_renderer(gl):
@@ -19,9 +19,11 @@ def test_osmesa_fallback_renders(tmp_path):
     import subprocess
     import sys
 
-    code = ("from render.context import create_context; gl = create_context(('osmesa',)); "
-            "t = gl.ctx.texture((4, 4), 4); f = gl.ctx.framebuffer([t]); f.use(); f.clear(1, 0, 0, 1); "
-            "assert f.read()[:4] == bytes([255, 0, 0, 255]); print(gl.describe())")
+    code = (
+        "from render.context import create_context; gl = create_context(('osmesa',)); "
+        "t = gl.ctx.texture((4, 4), 4); f = gl.ctx.framebuffer([t]); f.use(); f.clear(1, 0, 0, 1); "
+        "assert f.read()[:4] == bytes([255, 0, 0, 255]); print(gl.describe())"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)  # own process: own context
     assert proc.returncode == 0, proc.stderr
     assert "osmesa" in proc.stdout

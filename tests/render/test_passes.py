@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from helpers import SIZE, depth_texture, flat_ellipsoid_sheet, sphere_sheet, straight_camera
+
 from pipeline.shot.render import SmoothingSpec
 from render.passes.normals import NormalsPass, normals_target
 from render.passes.smoothing import SmoothingPass, smoothing_target
@@ -95,8 +95,9 @@ def test_flat_sheet_gives_constant_depth(gl):
 
 def test_ellipsoid_stretched_along_x_is_wider_than_tall(gl):
     axes = np.array([[[0.15, 0, 0], [0, 0.05, 0], [0, 0, 0.05]]], "f4")
-    depth = render_depth(gl, SplatSet(np.array([[0, 0, -1.0]], "f4"), np.array([0.07], "f4"),
-                                      np.ones((1, 3), "f4"), axes))
+    depth = render_depth(
+        gl, SplatSet(np.array([[0, 0, -1.0]], "f4"), np.array([0.07], "f4"), np.ones((1, 3), "f4"), axes)
+    )
     cols, rows = (depth > 0).any(axis=0).sum(), (depth > 0).any(axis=1).sum()
     assert cols == pytest.approx(3 * rows, rel=0.1)
     assert depth[depth > 0].min() == pytest.approx(0.95, rel=2e-3)  # the z semi-axis is 0.05
@@ -105,8 +106,9 @@ def test_ellipsoid_stretched_along_x_is_wider_than_tall(gl):
 def test_isotropic_ellipsoid_equals_sphere(gl):
     c = np.array([[0.02, -0.01, -0.8]], "f4")
     sphere = render_depth(gl, SplatSet(c, np.array([0.06], "f4"), np.ones((1, 3), "f4")))
-    ellipsoid = render_depth(gl, SplatSet(c, np.array([0.06], "f4"), np.ones((1, 3), "f4"),
-                                          (np.eye(3) * 0.06)[None].astype("f4")))
+    ellipsoid = render_depth(
+        gl, SplatSet(c, np.array([0.06], "f4"), np.ones((1, 3), "f4"), (np.eye(3) * 0.06)[None].astype("f4"))
+    )
     both = (sphere > 0) & (ellipsoid > 0)
     assert ((sphere > 0) ^ (ellipsoid > 0)).sum() <= 4  # silhouette pixels may round differently
     assert np.allclose(sphere[both], ellipsoid[both], rtol=1e-4)
@@ -144,8 +146,9 @@ def smooth(gl, values, filter_name, **kw):
     spec = SmoothingSpec(filter=filter_name, iterations=kw.pop("iterations", 2), **kw)
     src = depth_texture(gl, values)
     spare = smoothing_target(gl.ctx, (values.shape[1], values.shape[0]))
-    out = SmoothingPass(gl, filter_name).run(src, spare, spec, particle_radius=0.01, camera=straight_camera(
-        (values.shape[1], values.shape[0])))
+    out = SmoothingPass(gl, filter_name).run(
+        src, spare, spec, particle_radius=0.01, camera=straight_camera((values.shape[1], values.shape[0]))
+    )
     result = out.read("depth")
     src.release()
     spare.release()

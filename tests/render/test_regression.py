@@ -2,11 +2,9 @@
 
 import warnings
 
-import numpy as np
-
-import pytest
-
 import cases
+import numpy as np
+import pytest
 from imagecompare import compare, load_reference, write_failure
 from regen import render_case
 
@@ -23,7 +21,7 @@ def test_matches_reference(gl, case_arrays, name):
         folder = write_failure(name, image, reference)
         pytest.fail(f"{name}: {result}; image, reference and diff in {folder}")
     if result.warning:
-        warnings.warn(f"{name}: within budget but not identical: {result}")
+        warnings.warn(f"{name}: within budget but not identical: {result}", stacklevel=2)
 
 
 def test_bands_catch_a_shift_and_tolerate_noise():

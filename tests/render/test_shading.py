@@ -1,9 +1,9 @@
 """Shading, shadow map, translucent shadow map and colliders, as whole renders of tiny scenes."""
 
+import cases
 import numpy as np
 import pytest
 
-import cases
 from pipeline.shot.model import BoxShape
 from render.collider_meshes import shape_mesh
 from render.stage import render_arrays
@@ -20,8 +20,8 @@ def test_hot_liquid_is_warmer_than_cold_solid(gl, case_arrays):
     result = render(gl, "hot_cold_pair", case_arrays["hot_cold_pair"], lights=(), **OFF)
     beauty, depth = result.beauty(), result.aovs()["depth"]
     h, w = depth.shape
-    left, right = depth[:, : w // 2] > 0, depth[:, w // 2:] > 0
-    cold, hot = beauty[:, : w // 2][left].mean(0), beauty[:, w // 2:][right].mean(0)
+    left, right = depth[:, : w // 2] > 0, depth[:, w // 2 :] > 0
+    cold, hot = beauty[:, : w // 2][left].mean(0), beauty[:, w // 2 :][right].mean(0)
     assert hot[0] / hot[2] > 1.3 * cold[0] / cold[2]  # cold solid on the left, hot liquid on the right
 
 
@@ -30,8 +30,15 @@ def test_thicker_fluid_hides_more_of_what_is_behind(gl, case_arrays):
     wax = arrays["phase"] == 1
     means = []
     for absorption in (20.0, 200.0, 2000.0):
-        spec = {"shading": {"absorption": (absorption,) * 3, "liquid_color": (0.0, 0.0, 0.0),
-                            "hot_color": (0.0, 0.0, 0.0), "specular": 0.0}, "background": (1.0, 1.0, 1.0)}
+        spec = {
+            "shading": {
+                "absorption": (absorption,) * 3,
+                "liquid_color": (0.0, 0.0, 0.0),
+                "hot_color": (0.0, 0.0, 0.0),
+                "specular": 0.0,
+            },
+            "background": (1.0, 1.0, 1.0),
+        }
         result = render(gl, "resting_pool", arrays, lights=(), colliders={"mode": "none"}, **spec, **OFF)
         mask = result.aovs()["depth"] > 0
         means.append(result.beauty()[mask].mean())
@@ -41,8 +48,9 @@ def test_thicker_fluid_hides_more_of_what_is_behind(gl, case_arrays):
 def test_shadow_map_darkens_the_slab(gl, case_arrays):
     arrays = case_arrays["droplet_on_slab"]
     toward_camera = (0.0, -1.0, 0.9)  # the shadow falls in front of the droplet
-    lit = render(gl, "droplet_on_slab", arrays, key_light={"shadow": False, "direction": toward_camera},
-                 lights=(), **OFF)
+    lit = render(
+        gl, "droplet_on_slab", arrays, key_light={"shadow": False, "direction": toward_camera}, lights=(), **OFF
+    )
     shadowed = render(gl, "droplet_on_slab", arrays, key_light={"direction": toward_camera}, lights=(), **OFF)
     slab = (lit.targets["colliders"].read("depth") > 0) & (lit.aovs()["depth"] == 0)
     difference = lit.beauty()[slab].sum(1) - shadowed.beauty()[slab].sum(1)
@@ -65,8 +73,11 @@ def test_translucent_shadow_map_lights_thin_wax_from_behind(gl):
 
 def test_box_collider_mesh_is_opaque_at_its_face(gl):
     arrays = {k: v[:0] for k, v in cases.resting_pool().items()}  # no particles at all
-    spec = cases.case_spec("resting_pool", colliders={"mode": "mesh"},
-                           camera={"position": (0.0, 0.0, 0.3), "look_at": (0.0, 0.0, 0.0), "fov_deg": 30.0})
+    spec = cases.case_spec(
+        "resting_pool",
+        colliders={"mode": "mesh"},
+        camera={"position": (0.0, 0.0, 0.3), "look_at": (0.0, 0.0, 0.0), "fov_deg": 30.0},
+    )
     box = shape_mesh(BoxShape(type="box", min=(-0.05, -0.05, -0.05), max=(0.05, 0.05, 0.05)), "box")
     result = render_arrays(gl, arrays, spec, meshes=[box], bounds=box.bounds())
     depth = result.targets["colliders"].read("depth")
@@ -81,8 +92,13 @@ def test_gpu_srgb_encode_matches_the_cpu_transfer_curve(gl, case_arrays):
     """PNG frames take the GPU-encoded 8-bit beauty; it must equal render.output.to_8bit."""
     from render.output import to_8bit
 
-    result = render_arrays(gl, case_arrays["hot_cold_pair"], cases.case_spec("hot_cold_pair"),
-                           melt_by_object=cases.MELT_C, collider_objects={1})
+    result = render_arrays(
+        gl,
+        case_arrays["hot_cold_pair"],
+        cases.case_spec("hot_cold_pair"),
+        melt_by_object=cases.MELT_C,
+        collider_objects={1},
+    )
     gpu, cpu = result.beauty_srgb8().astype(int), to_8bit(result.beauty()).astype(int)
     assert gpu.shape == cpu.shape and gpu.dtype == cpu.dtype
     diff = np.abs(gpu - cpu)
@@ -94,7 +110,7 @@ def _lattice_cylinder():
     s = 0.0025
     g = cases.grid((-0.014, 0.013, -0.014), (0.014, 0.063, 0.014), s)
     body = cases.particles(g[np.hypot(g[:, 0], g[:, 2]) <= 0.014], phase=0, temperature_c=20.0)
-    body["mass"][:] = cases.RHO * s ** 3
+    body["mass"][:] = cases.RHO * s**3
     body["radius"][:] = s / 2
     body["h"][:] = 2 * s
     return body
@@ -110,10 +126,15 @@ def test_convex_lattice_body_does_not_shadow_itself_unless_the_offset_is_off(gl,
     body = _lattice_cylinder()
 
     def lum(**key):
-        spec = RenderSpec.model_validate({"resolution": (320, 240), "colliders": {"mode": "none"},
-                                          "camera": {"position": (0.0, 0.07, 0.16), "look_at": (0.0, 0.04, 0.0),
-                                                     "fov_deg": 30.0},
-                                          "translucency": {"enabled": False}, "key_light": key})
+        spec = RenderSpec.model_validate(
+            {
+                "resolution": (320, 240),
+                "colliders": {"mode": "none"},
+                "camera": {"position": (0.0, 0.07, 0.16), "look_at": (0.0, 0.04, 0.0), "fov_deg": 30.0},
+                "translucency": {"enabled": False},
+                "key_light": key,
+            }
+        )
         result = render_arrays(gl, body, spec)
         return result.beauty().mean(2), result.aovs()["depth"] > 0
 
@@ -127,8 +148,9 @@ def test_convex_lattice_body_does_not_shadow_itself_unless_the_offset_is_off(gl,
 
 
 def _flame_render(gl, arrays, light, **flame):
-    spec = cases.case_spec("hot_cold_pair", lights=({"name": "f", **light},), flame=flame,
-                           translucency={"enabled": False})
+    spec = cases.case_spec(
+        "hot_cold_pair", lights=({"name": "f", **light},), flame=flame, translucency={"enabled": False}
+    )
     result = render_arrays(gl, arrays, spec, melt_by_object=cases.MELT_C, collider_objects={1})
     return result.beauty(), result.aovs()["depth"], spec
 
@@ -148,7 +170,7 @@ def test_flame_is_drawn_upright_at_a_flame_light_only(gl, case_arrays):
     assert np.ptp(rows) > 1.8 * np.ptp(cols)  # taller than wide: a flame, not a dot
     h, w = added.shape
     assert abs(cols.mean() - (w - 1) / 2) < 2  # at the light: x = 0 is the image centre column
-    assert added[:, : w // 8].max() == 0 and added[:, -w // 8:].max() == 0  # nothing far from it
+    assert added[:, : w // 8].max() == 0 and added[:, -w // 8 :].max() == 0  # nothing far from it
     glowing, _, _ = _flame_render(gl, arrays, {**above, "flame": True})
     assert ((glowing - lit).sum(2) > 0).sum() > 4 * bright.sum()  # the glow reaches around it
 

@@ -1,9 +1,9 @@
 """The pre-render steps on cache arrays: radii by mass, seed ellipsoids, Yu & Turk anisotropy."""
 
+import cases
 import numpy as np
 import pytest
 
-import cases
 from pipeline.shot.render import SplatSpec
 from render.anisotropy import yu_turk_ellipsoids
 from render.splat_shapes import render_radii, seed_ellipsoids
@@ -36,7 +36,7 @@ def test_anisotropy_flattens_along_the_normal_of_a_sheet():
     shortest = axes[middle][np.argmin(lengths)] / lengths.min()
     assert abs(shortest[1]) == pytest.approx(1.0, abs=1e-4)  # along the sheet's normal (Y)
     assert lengths.max() / lengths.min() == pytest.approx(spec.k_r, rel=1e-3)  # capped at k_r
-    assert np.prod(lengths) == pytest.approx(0.002 ** 3, rel=1e-3)  # volume kept
+    assert np.prod(lengths) == pytest.approx(0.002**3, rel=1e-3)  # volume kept
     assert np.allclose(centres, x, atol=1e-7)
 
 
@@ -57,7 +57,7 @@ def test_seed_ellipsoids_stretch_along_the_flow_and_rest_as_spheres():
     assert np.all(np.abs(long_axis[:, 1]) > 0.99)  # the thread falls along -Y
     assert np.all(lengths[moving, 0] > 1.5 * lengths[moving, 1])
     assert np.allclose(lengths[~moving], radii[~moving, None], rtol=1e-5)  # at rest: spheres
-    assert np.allclose(np.prod(lengths, axis=1), radii ** 3, rtol=1e-4)  # volume kept
+    assert np.allclose(np.prod(lengths, axis=1), radii**3, rtol=1e-4)  # volume kept
 
 
 def test_neighbour_pairs_match_brute_force_with_per_particle_radii():

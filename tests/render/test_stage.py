@@ -3,10 +3,10 @@
 import logging
 import subprocess
 
+import cases
 import numpy as np
 import pytest
 
-import cases
 from pipeline.cache import CORE_ATTRIBUTES, CacheWriter, Manifest
 from pipeline.shot import load_shot
 from pipeline.stages import RunDirs, RunOptions
@@ -43,10 +43,20 @@ def make_run(tmp_path, exr=True):
     shot_file.write_text(SHOT.format(exr=str(exr).lower()))
     shot = load_shot(shot_file)
     dirs = RunDirs(tmp_path / "run")
-    manifest = Manifest(shot_name=shot.name, shot_hash=shot.hash, code_version="tests", fps=24.0,
-                        frame_start=1001, frame_end=1002, attributes=CORE_ATTRIBUTES, solver={},
-                        objects=[{"name": "wax", "kind": "object", "material": "paraffin"},
-                                 {"name": "plate", "kind": "collider", "material": None}])
+    manifest = Manifest(
+        shot_name=shot.name,
+        shot_hash=shot.hash,
+        code_version="tests",
+        fps=24.0,
+        frame_start=1001,
+        frame_end=1002,
+        attributes=CORE_ATTRIBUTES,
+        solver={},
+        objects=[
+            {"name": "wax", "kind": "object", "material": "paraffin"},
+            {"name": "plate", "kind": "collider", "material": None},
+        ],
+    )
     writer = CacheWriter(dirs.cache, manifest)
     for k, frame in enumerate((1001, 1002)):
         arrays = cases.droplet_on_slab()
@@ -89,8 +99,11 @@ def pipeline_render(shot, dirs, calls):
 
 def test_tallow_render_command(tmp_path, tallow_cmd):
     shot_file, shot, dirs = make_run(tmp_path, exr=False)
-    proc = subprocess.run([*tallow_cmd, "render", str(shot_file), "--out", str(dirs.root), "--frames",
-                           "1002:1002"], capture_output=True, text=True)
+    proc = subprocess.run(
+        [*tallow_cmd, "render", str(shot_file), "--out", str(dirs.root), "--frames", "1002:1002"],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     assert (dirs.render / "stage_test.1002.png").is_file()
     assert not (dirs.render / "stage_test.1001.png").exists()
@@ -105,5 +118,6 @@ def test_cache_of_another_shot_is_refused(tmp_path):
     shot_file, shot, dirs = make_run(tmp_path)
     other = load_shot(shot_file).spec.model_copy(update={"shot": shot.spec.shot.model_copy(update={"name": "x"})})
     with pytest.raises(CacheError, match="stage_test"):
-        render_stage(type(shot)(shot.path, other, shot.materials, shot.assets, shot.hash), dirs,
-                     RunOptions(frames=(1001, 1001)))
+        render_stage(
+            type(shot)(shot.path, other, shot.materials, shot.assets, shot.hash), dirs, RunOptions(frames=(1001, 1001))
+        )

@@ -6,7 +6,6 @@ import subprocess
 import sys
 import textwrap
 import time
-import zipfile
 
 import numpy as np
 import pytest
@@ -15,9 +14,17 @@ from pipeline.cache import CORE_ATTRIBUTES, Attribute, CacheError, CacheReader, 
 
 
 def manifest(hash_="a" * 64, attributes=CORE_ATTRIBUTES, frames=(1001, 1005)):
-    return Manifest(shot_name="t", shot_hash=hash_, code_version="test", fps=24.0, frame_start=frames[0],
-                    frame_end=frames[1], attributes=tuple(attributes), solver={"scheme": "wcsph"},
-                    objects=[{"name": "blob", "kind": "object", "material": "paraffin"}])
+    return Manifest(
+        shot_name="t",
+        shot_hash=hash_,
+        code_version="test",
+        fps=24.0,
+        frame_start=frames[0],
+        frame_end=frames[1],
+        attributes=tuple(attributes),
+        solver={"scheme": "wcsph"},
+        objects=[{"name": "blob", "kind": "object", "material": "paraffin"}],
+    )
 
 
 def sample(n, rng, attributes=CORE_ATTRIBUTES):
@@ -35,9 +42,11 @@ def sample(n, rng, attributes=CORE_ATTRIBUTES):
 
 def test_round_trip_every_attribute(tmp_path):
     rng = np.random.default_rng(1)
-    extra = (Attribute("stress", "float32", (3, 3), "Pa", "a matrix attribute"),
-             Attribute("energy", "float64", (), "J", "double precision"),
-             Attribute("flags", "uint32", (), "1", "bit flags"))
+    extra = (
+        Attribute("stress", "float32", (3, 3), "Pa", "a matrix attribute"),
+        Attribute("energy", "float64", (), "J", "double precision"),
+        Attribute("flags", "uint32", (), "1", "bit flags"),
+    )
     attrs = CORE_ATTRIBUTES + extra
     w = CacheWriter(tmp_path, manifest(attributes=attrs))
     frames = {}

@@ -73,12 +73,12 @@ def test_latent_heat_delays_melting(cube_shot):
     n = sim.state.n_dynamic
     sim.set_temperature(np.full(n, 328.15, np.float32))  # exactly T_m, solid: h = 0
     h = sim.state.enthalpy.to_numpy()
-    h[: n] = 2.0e5 * 0.999  # just short of L
+    h[:n] = 2.0e5 * 0.999  # just short of L
     sim.state.enthalpy.from_numpy(h)
     sim.advance_to(0.05, 1)
     assert (sim.state.phase.to_numpy()[:n] == 0).all()
     assert sim.state.temperature.to_numpy()[:n] == pytest.approx(328.15, abs=1e-3)
-    h[: n] = 2.0e5 * 1.001
+    h[:n] = 2.0e5 * 1.001
     sim.state.enthalpy.from_numpy(h)
     sim.advance_to(0.1, 2)
     assert (sim.state.phase.to_numpy()[:n] == 1).all()

@@ -17,10 +17,15 @@ def make_state(n_boundary, n_dynamic, h, seed, lo=0.0, hi=1.0):
     arrays = {
         "position": rng.uniform(lo, hi, (n, 3)).astype(np.float32),
         "velocity": rng.standard_normal((n, 3)).astype(np.float32),
-        "mass": np.ones(n, np.float32), "h": np.full(n, h, np.float32),
-        "radius": np.full(n, h / 4, np.float32), "density": np.ones(n, np.float32),
-        "temperature": np.zeros(n, np.float32), "phase": np.r_[np.full(n_boundary, 2), np.ones(n_dynamic)].astype(np.uint8),
-        "split_level": np.zeros(n, np.uint8), "object": np.zeros(n, np.int16), "id": np.arange(n, dtype=np.int64),
+        "mass": np.ones(n, np.float32),
+        "h": np.full(n, h, np.float32),
+        "radius": np.full(n, h / 4, np.float32),
+        "density": np.ones(n, np.float32),
+        "temperature": np.zeros(n, np.float32),
+        "phase": np.r_[np.full(n_boundary, 2), np.ones(n_dynamic)].astype(np.uint8),
+        "split_level": np.zeros(n, np.uint8),
+        "object": np.zeros(n, np.int16),
+        "id": np.arange(n, dtype=np.int64),
         "normal": np.zeros((n, 3), np.float32),
     }
     arrays["h"][n_boundary::7] = h * 0.6  # mixed kernel sizes
@@ -38,10 +43,11 @@ def test_equals_brute_force(periodic):
     counts = grid.neighbor_count.to_numpy()
     first = grid.first.to_numpy()
     lists = grid.neighbors.to_numpy()
-    ref = brute_force_neighbors(arrays["position"].astype(np.float64), arrays["h"], 300,
-                                periodic=periodic, period=(1, 1, 1))
+    ref = brute_force_neighbors(
+        arrays["position"].astype(np.float64), arrays["h"], 300, periodic=periodic, period=(1, 1, 1)
+    )
     for k, i in enumerate(range(300, 2000)):
-        got = set(lists[first[i]: first[i] + counts[i]].tolist())
+        got = set(lists[first[i] : first[i] + counts[i]].tolist())
         assert got == ref[k], f"particle {i}"
     assert sum(len(r) for r in ref) > 5000  # the test is not trivially empty
     # compact lists: the particles' slot ranges are disjoint and inside the pair array
@@ -65,7 +71,7 @@ def test_spread_order_builds_the_same_lists():
         grid.build()
         first, count = grid.first.to_numpy(), grid.neighbor_count.to_numpy()
         nbrs = grid.neighbors.to_numpy()
-        lists[spread] = [nbrs[first[i]: first[i] + count[i]].tolist() for i in range(300, 300 + n_dynamic)]
+        lists[spread] = [nbrs[first[i] : first[i] + count[i]].tolist() for i in range(300, 300 + n_dynamic)]
     assert lists[True] == lists[False]  # same neighbours in the same order, every particle
     assert sum(map(len, lists[True])) > 10 * n_dynamic
 

@@ -41,8 +41,7 @@ def test_hook_order_follows_the_declared_phases():
 
     order = [n for n, _ in selected_classes(reversed(list(TERMS)))]
     # heat first (seed fig. 10), solids move before the ghost boundary is read, XSPH last (seed fig. 9)
-    assert order == ["radiation", "emission", "conduction", "phase_change", "elasticity", "ghost",
-                     "viscosity", "xsph"]
+    assert order == ["radiation", "emission", "conduction", "phase_change", "elasticity", "ghost", "viscosity", "xsph"]
 
 
 def test_no_terms_allocate_nothing(sim_with):

@@ -16,10 +16,16 @@ def test_box_volume_exact():
     assert pts.min() > 0 and pts[:, 1].max() < 0.2
 
 
-@pytest.mark.parametrize("shape,volume", [
-    (SphereShape(type="sphere", center=(0, 0, 0), radius=0.05), 4 / 3 * math.pi * 0.05**3),
-    (CylinderShape(type="cylinder", center=(0, 0, 0), radius=0.03, height=0.08, axis="x"), math.pi * 0.03**2 * 0.08),
-])
+@pytest.mark.parametrize(
+    "shape,volume",
+    [
+        (SphereShape(type="sphere", center=(0, 0, 0), radius=0.05), 4 / 3 * math.pi * 0.05**3),
+        (
+            CylinderShape(type="cylinder", center=(0, 0, 0), radius=0.03, height=0.08, axis="x"),
+            math.pi * 0.03**2 * 0.08,
+        ),
+    ],
+)
 def test_primitive_volume(shape, volume):
     s = 0.004
     pts = seeding.sample_solid(shape, s)

@@ -4,6 +4,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from pydantic import ValidationError
 
 from pipeline.cli import main
 from pipeline.shot import ShotError, load_shot, material_presets
@@ -38,7 +39,7 @@ def test_bad_shot_names_key(shot, capsys):
     key = expected_key(shot)
     text = str(info.value)
     assert str(shot) in text
-    assert any((p.key or '<root>').startswith(key) for p in info.value.problems), text
+    assert any((p.key or "<root>").startswith(key) for p in info.value.problems), text
     assert main(["check", str(shot)]) == 2
     err = capsys.readouterr().err
     assert key in err
@@ -55,12 +56,11 @@ def test_bad_shot_run_writes_nothing(shot, tmp_path, tallow_cmd):
 
 def test_shot_is_frozen():
     shot = load_shot(SHIPPED[0])
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError):
         shot.spec.shot.fps = 1.0
 
 
 def test_material_overrides_apply(tmp_path):
-    src = (ROOT / "shots" / "wax_slope.toml").read_text()
     shot = load_shot(ROOT / "shots" / "wax_slope.toml")
     mat = shot.materials["blob"]
     assert mat.viscosity_table == ((20.0, 0.5),)

@@ -2,7 +2,6 @@
 diagnosis (frame, substep, particle, term) instead of garbage."""
 
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -132,7 +131,8 @@ def dfsph_shot(request, tmp_path_factory):
     assert 'kernel = "cubic"' in text and "frames = [1001, 1006]" in text and "[terms.viscosity]\n" in text
     # to 1007: the block lands on the floor by 1005, so the solves are busy where the run resumes
     text = text.replace('kernel = "cubic"', 'kernel = "cubic"\nscheme = "dfsph"').replace(
-        "frames = [1001, 1006]", "frames = [1001, 1007]")
+        "frames = [1001, 1006]", "frames = [1001, 1007]"
+    )
     if request.param == "viscous":
         text = text.replace("[terms.viscosity]\n", "[terms.viscosity]\nviscosity = 10.0\n")
     path.write_text(text)

@@ -29,8 +29,9 @@ def state():
     return ParticleState(CAPACITY)
 
 
-@pytest.mark.parametrize("n_dynamic", [0, 5, SPREAD_BLOCK - 1, 2 * SPREAD_BLOCK, 3 * SPREAD_BLOCK + 100,
-                                       31250, 64 * SPREAD_BLOCK + 77])  # 31,250: the 28k dam break
+@pytest.mark.parametrize(
+    "n_dynamic", [0, 5, SPREAD_BLOCK - 1, 2 * SPREAD_BLOCK, 3 * SPREAD_BLOCK + 100, 31250, 64 * SPREAD_BLOCK + 77]
+)  # 31,250: the 28k dam break
 def test_spread_is_a_balanced_permutation(state, n_dynamic):
     particles = ti.field(ti.i32, CAPACITY)
     runs = ti.field(ti.i32, CAPACITY)
@@ -70,13 +71,13 @@ def test_spread_only_where_the_threads_parts_are_unequal(state):
     assert not state.choose_loop_order(2)  # all liquid: natural order
     _orders(state, particles, runs)
     np.testing.assert_array_equal(particles.to_numpy()[:n_dynamic], np.arange(N_BOUNDARY, N_BOUNDARY + n_dynamic))
-    phase[N_BOUNDARY:N_BOUNDARY + n_dynamic // 2] = SOLID  # a half-solid block: one thread would idle
+    phase[N_BOUNDARY : N_BOUNDARY + n_dynamic // 2] = SOLID  # a half-solid block: one thread would idle
     state.phase.from_numpy(phase)
     assert not state.choose_loop_order(1)  # one thread: nothing to balance
     assert state.choose_loop_order(2)
     state.n = N_BOUNDARY + n_dynamic - 5  # a change of count (removal) keeps the order, new blocks
     assert state.spread_on and state._spread[0] == (n_dynamic - 5) // SPREAD_BLOCK
     state.n = N_BOUNDARY + n_dynamic
-    phase[N_BOUNDARY:N_BOUNDARY + n_dynamic] = SOLID
+    phase[N_BOUNDARY : N_BOUNDARY + n_dynamic] = SOLID
     state.phase.from_numpy(phase)
     assert not state.choose_loop_order(2)  # no liquid at all

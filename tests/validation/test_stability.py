@@ -1,8 +1,6 @@
 """Stable at any viscosity. The quick variants of the `tallow validate` cases
 (hydrostatic_dfsph, poiseuille_implicit, cantilever, viscosity_sweep) and the pieces under them."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -86,9 +84,14 @@ def test_quadratic_gradient_weights_exact_for_quadratic_fields():
         nbr[i, : len(js)] = js
     g, g_rev = quadratic_gradient_weights(x, nbr, cnt, h, "cubic", ridge=1e-9)
     u = lambda p: np.stack([p[:, 0] ** 2 + 3 * p[:, 1], p[:, 1] * p[:, 2], 2 * p[:, 0] * p[:, 2]], axis=1)
-    grad = lambda p: np.stack([np.stack([2 * p[:, 0], 3 + 0 * p[:, 0], 0 * p[:, 0]], 1),
-                               np.stack([0 * p[:, 0], p[:, 2], p[:, 1]], 1),
-                               np.stack([2 * p[:, 2], 0 * p[:, 0], 2 * p[:, 0]], 1)], axis=1)
+    grad = lambda p: np.stack(
+        [
+            np.stack([2 * p[:, 0], 3 + 0 * p[:, 0], 0 * p[:, 0]], 1),
+            np.stack([0 * p[:, 0], p[:, 2], p[:, 1]], 1),
+            np.stack([2 * p[:, 2], 0 * p[:, 0], 2 * p[:, 0]], 1),
+        ],
+        axis=1,
+    )
     ux = u(x)
     est = np.zeros((len(x), 3, 3))
     for i in range(len(x)):
@@ -100,15 +103,20 @@ def test_quadratic_gradient_weights_exact_for_quadratic_fields():
     # faces and edges (one-sided): fields with cross terms, as a bent beam's u_x = −y θ(x), are exact
     # (a first-order fit is biased there: the surface strain of a beam would come out low)
     cross = lambda p: np.stack([p[:, 0] * p[:, 2] + p[:, 1], p[:, 1] * p[:, 2], p[:, 0] * p[:, 1] + 2 * p[:, 2]], 1)
-    cross_grad = lambda p: np.stack([np.stack([p[:, 2], 1 + 0 * p[:, 0], p[:, 0]], 1),
-                                     np.stack([0 * p[:, 0], p[:, 2], p[:, 1]], 1),
-                                     np.stack([p[:, 1], p[:, 0], 2 + 0 * p[:, 0]], 1)], axis=1)
+    cross_grad = lambda p: np.stack(
+        [
+            np.stack([p[:, 2], 1 + 0 * p[:, 0], p[:, 0]], 1),
+            np.stack([0 * p[:, 0], p[:, 2], p[:, 1]], 1),
+            np.stack([p[:, 1], p[:, 0], 2 + 0 * p[:, 0]], 1),
+        ],
+        axis=1,
+    )
     ux = cross(x)
     surface = (cnt >= 11) & (cnt < 26)
     assert surface.sum() > 20
     for i in np.nonzero(surface)[0]:
         js = nbr[i, : cnt[i]]
-        assert np.allclose((ux[js] - ux[i]).T @ g[i, : cnt[i]], cross_grad(x[i:i + 1])[0], atol=1e-6)
+        assert np.allclose((ux[js] - ux[i]).T @ g[i, : cnt[i]], cross_grad(x[i : i + 1])[0], atol=1e-6)
     # every particle, corners included, reproduces a linear field (first-order consistency)
     A = np.array([[1.0, 2.0, -0.5], [0.3, -1.0, 0.7], [0.0, 0.4, 2.0]])
     lin = x @ A.T
@@ -154,7 +162,7 @@ method = "implicit"
     (tmp_path / "u.toml").write_text(text)
     sim = Simulation(load_shot(tmp_path / "u.toml"), cpu)
     sim.advance_to(0.005, 1)
-    v = sim.state.velocity.to_numpy()[sim.state.n_boundary: sim.state.n]
+    v = sim.state.velocity.to_numpy()[sim.state.n_boundary : sim.state.n]
     assert np.allclose(v, [0.3, -0.1, 0.2], atol=1e-4)
     visc = next(t for t in sim.terms if t.name == "viscosity")
     assert visc.cg_stats["solves"] == sim.substeps and visc.cg_stats["unconverged"] == 0
@@ -180,8 +188,14 @@ def test_explicit_viscosity_stops_with_a_diagnosis_at_the_stiff_end(cpu):
 def test_shot_schema_for_the_new_options(tmp_path):
     from pipeline.shot import load_shot
 
-    good = _wax_slope_text(1.0, "implicit").replace('scheme = "wcsph"', 'scheme = "dfsph"').replace(
-        "[terms.xsph]", "[solver.dfsph]\nmax_density_error = 0.001\n\n[terms.elasticity]\nsoftening_k = 3.0\n\n[terms.xsph]")
+    good = (
+        _wax_slope_text(1.0, "implicit")
+        .replace('scheme = "wcsph"', 'scheme = "dfsph"')
+        .replace(
+            "[terms.xsph]",
+            "[solver.dfsph]\nmax_density_error = 0.001\n\n[terms.elasticity]\nsoftening_k = 3.0\n\n[terms.xsph]",
+        )
+    )
     (tmp_path / "good.toml").write_text(good)
     shot = load_shot(tmp_path / "good.toml")
     assert shot.spec.solver.scheme == "dfsph" and shot.spec.terms.viscosity.operator == "morris"
@@ -190,7 +204,7 @@ def test_shot_schema_for_the_new_options(tmp_path):
     (tmp_path / "bad.toml").write_text(bad)
     with pytest.raises(ShotError, match="terms.viscosity"):
         load_shot(tmp_path / "bad.toml")
-    bad2 = _wax_slope_text(1.0, "implicit").replace('[solver]', '[solver.dfsph]\nmax_iterations = 0\n\n[solver]')
+    bad2 = _wax_slope_text(1.0, "implicit").replace("[solver]", "[solver.dfsph]\nmax_iterations = 0\n\n[solver]")
     (tmp_path / "bad2.toml").write_text(bad2)
     with pytest.raises(ShotError):
         load_shot(tmp_path / "bad2.toml")
@@ -211,5 +225,5 @@ def test_dfsph_ghost_explicit_viscosity_stiff_wax_stays_bounded(cpu):
     sim.advance_to(300 * dt, 1)  # raises SimulationDiverged on a runaway
     assert sim.substeps >= 300
     assert sim.scheme._own_dt > 100 * dt  # the standing error is still corrected over Δt_s, not one dt
-    v = sim.state.velocity.to_numpy()[sim.state.n_boundary: sim.state.n]
+    v = sim.state.velocity.to_numpy()[sim.state.n_boundary : sim.state.n]
     assert np.isfinite(v).all()

@@ -25,7 +25,7 @@ class ViscosityParams(Spec):
     max_iterations: Annotated[int, Field(ge=1, le=10000)] = 500  # implicit: CG iterations per substep
 
     @model_validator(mode="after")
-    def _laplacian(self) -> "ViscosityParams":
+    def _laplacian(self) -> ViscosityParams:
         if self.method == "explicit" and self.laplacian == "weiler":
             raise ValueError('laplacian "mcg03" or "morris" with method "explicit" ("weiler" is implicit only)')
         if self.method != "explicit" and self.laplacian == "mcg03":
