@@ -79,3 +79,13 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
         except Exception as exc:  # try the next candidate
             last_error = exc
     raise RuntimeError(f"could not initialise Taichi for arch={arch!r}: {last_error}")
+
+
+def reset() -> None:
+    """Free every field and compiled kernel: the next `init` starts a fresh Taichi program. A
+    process that builds many simulations (a test session) calls it between them: Taichi's LLVM
+    backend holds at most 512 field trees per program, and a simulation materialises about 8."""
+    import taichi as ti
+
+    ti.reset()
+    _state.clear()

@@ -9,6 +9,17 @@ SHOTS = ROOT / "shots"
 os.environ.setdefault("TALLOW_CACHE_DIR", str(ROOT / ".tallow-cache"))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _fresh_taichi_program():
+    """Each test module starts on a fresh Taichi program (solver.runtime.reset): the simulations of
+    earlier modules would otherwise fill the program's field trees (at most 512, ~8 per simulation)."""
+    if "solver.runtime" in sys.modules:
+        from solver import runtime
+
+        runtime.reset()
+        runtime.init("cpu")
+
+
 @pytest.fixture
 def tallow_cmd():
     """The installed console script, run as a subprocess (real exit status, real argv)."""
