@@ -16,11 +16,13 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, Field, field_validator
+
+from .base import SPEC_CONFIG
 
 
 class _Spec(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+    model_config = SPEC_CONFIG  # frozen, no unknown keys, strict, finite numbers
 
 
 def _unique(values: tuple[str, ...]) -> tuple[str, ...]:

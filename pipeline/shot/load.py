@@ -92,11 +92,9 @@ def _materials(path: Path, spec: Shot, problems: list[ShotProblem]) -> dict[str,
             continue
         try:
             out[obj.name] = resolve_material(obj.material, obj.material_overrides)
-        except ValidationError as exc:
+        except ValidationError as exc:  # the preset with the overrides applied (e.g. flash <= melting point)
             for e in exc.errors():
-                problems.append(
-                    ShotProblem(path, f"objects[{i}].material_overrides", e["msg"].removeprefix("Value error, "))
-                )
+                problems.append(_problem(path, e, prefix=("objects", i, "material_overrides")))
     return out
 
 
@@ -243,8 +241,8 @@ def _root_causes(errors: list[dict]) -> list[dict]:
 _SHAPE_TAGS = {"box", "sphere", "cylinder", "plane", "mesh"}
 
 
-def _problem(path: Path, err: dict) -> ShotProblem:
-    loc = list(err["loc"])
+def _problem(path: Path, err: dict, prefix: tuple = ()) -> ShotProblem:
+    loc = [*prefix, *err["loc"]]
     key, model, parts = "", Shot, []
     for i, el in enumerate(loc):
         if isinstance(el, int):
@@ -257,6 +255,8 @@ def _problem(path: Path, err: dict) -> ShotProblem:
     msg = err["msg"].removeprefix("Value error, ")
     kind = err["type"]
     got = None if kind in ("missing",) else _short(err.get("input"))
+    if prefix and isinstance(err.get("input"), dict):
+        got = None  # a whole resolved material: the message says what is wrong with it
     if kind == "extra_forbidden":
         allowed = _allowed_keys(model, [el for el in loc[:-1]])
         expected = "no such key" + (f"; allowed here: {', '.join(allowed)}" if allowed else "")

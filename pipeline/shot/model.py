@@ -10,7 +10,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
 
-from .base import PositiveFloat, Spec, Vec3
+from .base import Celsius, PositiveFloat, Spec, Vec3
 from .export import ExportSpec
 from .render import RenderSpec
 from .shapes import BoxShape, CylinderShape, MeshShape, PlaneShape, Shape, SphereShape  # noqa: F401 (re-exported)
@@ -40,14 +40,14 @@ class MaterialOverrides(Spec):
     density: PositiveFloat | None = None
     specific_heat: PositiveFloat | None = None
     conductivity: Annotated[float, Field(ge=0)] | None = None
-    melting_point_c: float | None = None
-    flash_point_c: float | None = None
+    melting_point_c: Celsius | None = None
+    flash_point_c: Celsius | None = None
     latent_heat: Annotated[float, Field(ge=0)] | None = None
     emissivity: Annotated[float, Field(ge=0, le=1)] | None = None
     absorption: Annotated[float, Field(ge=0, le=1)] | None = None
     youngs_modulus: Annotated[float, Field(ge=0)] | None = None
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] | None = None
-    viscosity_table: tuple[tuple[float, PositiveFloat], ...] | None = None
+    viscosity_table: tuple[tuple[Celsius, PositiveFloat], ...] | None = None
 
 
 class Material(Spec):
@@ -58,14 +58,14 @@ class Material(Spec):
     density: PositiveFloat
     specific_heat: PositiveFloat
     conductivity: Annotated[float, Field(ge=0)]
-    melting_point_c: float
-    flash_point_c: float
+    melting_point_c: Celsius
+    flash_point_c: Celsius
     latent_heat: Annotated[float, Field(ge=0)]
     emissivity: Annotated[float, Field(ge=0, le=1)]
     absorption: Annotated[float, Field(ge=0, le=1)]
     youngs_modulus: Annotated[float, Field(ge=0)]
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)]
-    viscosity_table: tuple[tuple[float, PositiveFloat], ...]
+    viscosity_table: tuple[tuple[Celsius, PositiveFloat], ...]  # [temperature_c, viscosity_pa_s] rows
     sources: tuple[str, ...] = ()
 
     @field_validator("viscosity_table")
@@ -81,7 +81,9 @@ class Material(Spec):
     @model_validator(mode="after")
     def _points(self) -> Material:
         if self.flash_point_c <= self.melting_point_c:
-            raise ValueError("flash_point_c above melting_point_c")
+            raise ValueError(
+                f"flash_point_c above melting_point_c (got {self.flash_point_c:g} <= {self.melting_point_c:g})"
+            )
         return self
 
 
@@ -100,7 +102,7 @@ class ObjectSpec(Spec):
     material: str
     material_overrides: MaterialOverrides = MaterialOverrides()
     spacing: Annotated[float, Field(gt=0, le=1.0)]
-    temperature_c: Annotated[float, Field(ge=-273.15)] = 20.0
+    temperature_c: Celsius = 20.0
     phase: Literal["auto", "solid", "liquid"] = "auto"  # auto: by temperature vs melting point
     velocity: Vec3 = (0.0, 0.0, 0.0)
 
@@ -109,7 +111,7 @@ class ColliderSpec(Spec):
     name: Annotated[str, Field(min_length=1)]
     shape: Shape
     friction: Annotated[float, Field(ge=0, le=1)] | None = None  # seed eq. 16 alpha; None: the ghost term's
-    temperature_c: Annotated[float, Field(ge=-273.15)] = 20.0  # held fixed (a hot plate, a cold table)
+    temperature_c: Celsius = 20.0  # held fixed (a hot plate, a cold table)
     # W/(m K); with [terms.conduction] the collider exchanges heat with touching particles at its
     # fixed temperature (harmonic mean with the particle's k). None: insulated (no exchange).
     conductivity: Annotated[float, Field(gt=0)] | None = None

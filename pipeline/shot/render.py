@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
+
+from .base import SPEC_CONFIG, Celsius
 
 Vec3 = tuple[float, float, float]
 Color = tuple[Annotated[float, Field(ge=0)], Annotated[float, Field(ge=0)], Annotated[float, Field(ge=0)]]
@@ -18,7 +20,7 @@ NonNegative = Annotated[float, Field(ge=0)]
 
 
 class _Spec(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)
+    model_config = SPEC_CONFIG  # frozen, no unknown keys, strict, finite numbers
 
 
 class CameraSpec(_Spec):
@@ -113,7 +115,7 @@ class ShadingSpec(_Spec):
     solid_color: Color = (0.82, 0.74, 0.60)
     liquid_color: Color = (0.93, 0.80, 0.55)
     hot_color: Color = (1.0, 0.62, 0.30)
-    melting_point_c: float = 55.0  # used for particles whose material is unknown
+    melting_point_c: Celsius = 55.0  # used for particles whose material is unknown
     hot_range_k: Positive = 40.0  # full hot tint this far above the melting point
     ior: Annotated[float, Field(ge=1, le=3)] = 1.44  # paraffin
     specular: NonNegative = 0.45
