@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .cache import CacheError, CacheReader
 from .errors import BadInput, RunFailure, StageUnavailable
+from .preflight import preflight
 from .shot import ShotError, load_shot
 from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunOptions, log, run_stages, setup_run_log
 
@@ -129,6 +130,7 @@ def cmd_check(args) -> int:
     for path in args.shots:
         try:
             shot = load_shot(path)
+            preflight(shot)  # the set-up rules `run` applies (meshes, seeding, sizes)
             print(
                 f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
                 f"terms: {', '.join(shot.spec.terms.enabled()) or 'none'})"
@@ -148,6 +150,8 @@ def cmd_run(args) -> int:
         raise BadInput(f"--frames: expected a range inside the shot's {start}:{end}, got {frames[0]}:{frames[1]}")
     dirs = RunDirs(args.out or Path("out") / shot.name)
     stages = [s for s in STAGES if s in args.stages]  # canonical order
+    if "simulate" in stages:
+        preflight(shot)  # what the solver would refuse at set-up, refused before anything is written
     for name in stages:  # fail before writing anything if a stage is missing
         from .stages import stage_function
 

@@ -25,11 +25,19 @@ class Sampled:
 
 def lattice(lo, hi, spacing: float, anchor=None) -> np.ndarray:
     """Cell-centre lattice points in the box [lo, hi]; `anchor` fixes the lattice phase."""
+    return _grid(lattice_axes(lo, hi, spacing, anchor))
+
+
+def lattice_axes(lo, hi, spacing: float, anchor=None) -> list[np.ndarray]:
+    """The lattice's coordinates along each axis (the lattice is their product, x-major)."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     anchor = lo if anchor is None else np.asarray(anchor, float)
     start = anchor + (np.ceil((lo - anchor) / spacing - 1e-9)) * spacing + spacing / 2
     axes = [np.arange(start[a], hi[a] - 1e-12, spacing) for a in range(3)]
-    axes = [ax[ax > lo[a] - 1e-12] for a, ax in enumerate(axes)]
+    return [ax[ax > lo[a] - 1e-12] for a, ax in enumerate(axes)]
+
+
+def _grid(axes) -> np.ndarray:
     g = np.meshgrid(*axes, indexing="ij")
     return np.stack([c.ravel() for c in g], axis=1)
 
@@ -78,11 +86,21 @@ def signed_distance(shape, pts: np.ndarray, mesh=None) -> np.ndarray:
 
 
 def load_mesh(shape, path):
-    import trimesh
-
-    mesh = trimesh.load(path, force="mesh")
+    mesh = read_mesh(path)
     if not mesh.is_watertight:
         raise ShotError([ShotProblem(path, "shape.path", "a watertight mesh (closed surface)")])
+    return place_mesh(shape, mesh)
+
+
+def read_mesh(path):
+    """The mesh file as trimesh reads it (one mesh; no checks, no placement)."""
+    import trimesh
+
+    return trimesh.load(path, force="mesh")
+
+
+def place_mesh(shape, mesh):
+    """Scale, rotate (about the bounds' centre) and translate a mesh as its shape says, in place."""
     scale = np.broadcast_to(np.asarray(shape.scale, float), (3,))
     mesh.apply_scale(scale)
     centre = mesh.bounds.mean(axis=0)
@@ -113,6 +131,23 @@ def sample_solid(shape, spacing: float, mesh=None, anchor=None) -> np.ndarray:
     else:
         inside = signed_distance(shape, pts) <= 0
     return pts[inside]
+
+
+def solid_chunks(shape, spacing: float, mesh=None, anchor=None, max_points: int = 1 << 18):
+    """sample_solid's points (the same, in the same order), one slab of its lattice at a time:
+    a caller that needs only a count or the first few never holds the whole lattice."""
+    lo, hi = bounds(shape, mesh)
+    ax, ay, az = lattice_axes(lo - spacing, hi + spacing, spacing, anchor=anchor if anchor is not None else lo)
+    per_x = len(ay) * len(az)
+    x_step = max(1, max_points // max(per_x, 1))
+    y_step = len(ay) if per_x <= max_points else max(1, max_points // max(len(az), 1))
+    for i in range(0, len(ax), x_step):
+        for j in range(0, max(len(ay), 1), max(y_step, 1)):
+            pts = _grid([ax[i : i + x_step], ay[j : j + y_step], az])
+            if len(pts) == 0:
+                continue
+            inside = mesh.contains(pts) if shape.type == "mesh" else signed_distance(shape, pts) <= 0
+            yield pts[inside]
 
 
 def sample_shell(shape, spacing: float, thickness: float, mesh=None) -> np.ndarray:

@@ -13,6 +13,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ValidationError
 
+from . import budget
+from .budget import MAX_PARTICLES  # noqa: F401  (re-exported: the limit lives with the estimate)
 from .errors import ShotError, ShotProblem
 from .model import Material, MaterialOverrides, ObjectSpec, Shot
 
@@ -21,7 +23,6 @@ if typing.TYPE_CHECKING:  # numpy is imported where it is used: `tallow check` s
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb")
 MATERIALS_FILE = Path(__file__).with_name("materials.toml")
-MAX_PARTICLES = 50_000_000
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,11 @@ def load_shot(path: str | Path) -> LoadedShot:
     _check_names(path, spec, problems)
     materials = _materials(path, spec, problems)
     assets = _assets(path, spec, problems)
-    _check_placement(path, spec, problems)
+    problems += placement_problems(path, spec)
+    _check_terms(path, spec, problems)
+    _check_motion(path, spec, materials, problems)
+    if not problems:  # meshes count as empty here; the preflight counts them (pipeline/preflight.py)
+        problems += budget.problems(path, spec, budget.estimate(spec))
     if problems:
         raise ShotError(problems)
     return LoadedShot(path=path.resolve(), spec=spec, materials=materials, assets=assets, hash=_hash(spec, assets))
@@ -183,27 +188,95 @@ def _check_names(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
             seen.add(item.name)
 
 
-def _check_placement(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
+def placement_problems(path: Path, spec: Shot, mesh_bounds: dict | None = None) -> list[ShotProblem]:
+    """Every object inside the domain. Primitives from their shape; mesh objects from
+    `mesh_bounds` (key path of the mesh -> (lo, hi) of the loaded, placed mesh), skipped without."""
     dmin, dmax = spec.domain.min, spec.domain.max
-    estimate = 0.0
+    out = []
     for i, obj in enumerate(spec.objects):
         b = shape_bounds(obj.shape)
+        if b is None:
+            b = (mesh_bounds or {}).get(f"objects[{i}].shape.path")
         if b is None:
             continue
         lo, hi = b
         if any(lo[a] < dmin[a] - 1e-9 or hi[a] > dmax[a] + 1e-9 for a in range(3)):
-            problems.append(
+            out.append(
                 ShotProblem(
                     path,
                     f"objects[{i}].shape",
                     f"an object inside the domain {list(dmin)}..{list(dmax)}",
-                    f"bounds {[round(float(v), 6) for v in lo]}..{[round(float(v), 6) for v in hi]}",
+                    f"bounds {[_round(v) for v in lo]}..{[_round(v) for v in hi]}",
                 )
             )
-        estimate += math.prod(h - l for l, h in zip(lo, hi)) / obj.spacing**3
-    if estimate > MAX_PARTICLES:
+    return out
+
+
+def _round(v) -> float:
+    return round(float(v), 6) if abs(float(v)) < 1e15 else float(f"{float(v):.3g}")
+
+
+def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
+    """What the solver refuses while it sets up, known from the spec alone."""
+    names = [o.name for o in spec.objects]
+    elasticity = spec.terms.elasticity
+    if elasticity is not None and elasticity.objects is not None:
+        for k, name in enumerate(elasticity.objects):
+            if name not in names:
+                problems.append(
+                    ShotProblem(
+                        path, f"terms.elasticity.objects[{k}]", f"the name of an object, one of {names}", repr(name)
+                    )
+                )
+    # solver/assembly.py: the neighbour grid's cell stencil would visit one cell twice
+    _, max_h = budget.spacings(spec)
+    d = spec.domain
+    for a in range(3):
+        if d.periodic[a] and d.max[a] - d.min[a] < 2.5 * max_h:
+            problems.append(
+                ShotProblem(
+                    path,
+                    "domain.periodic",
+                    f"periodic axes at least 2.5 kernel supports long ({2.5 * max_h:g} m)",
+                    f"axis {'xyz'[a]} is {d.max[a] - d.min[a]:g} m",
+                )
+            )
+            break
+
+
+def _check_motion(path: Path, spec: Shot, materials: dict[str, Material], problems: list[ShotProblem]) -> None:
+    sol = spec.solver
+    for i, obj in enumerate(spec.objects):
+        speed = math.sqrt(sum(v * v for v in obj.velocity))
+        if speed > sol.max_speed:  # the first substep would stop the run as a runaway
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"objects[{i}].velocity",
+                    f"a speed at most solver.max_speed ({sol.max_speed:g} m/s)",
+                    f"{speed:g} m/s",
+                )
+            )
+    # solver/schemes/wcsph.py: without a sound speed it is 10 x the fastest speed the shot can reach,
+    # sqrt(2 g H) of its liquid (every object's when it may melt) or its fastest initial speed
+    if sol.scheme != "wcsph" or sol.wcsph.sound_speed is not None:
+        return
+    melt = spec.terms.phase_change is not None
+    liquid = any(
+        melt
+        or o.phase == "liquid"
+        or (o.phase == "auto" and o.name in materials and o.temperature_c >= materials[o.name].melting_point_c)
+        for o in spec.objects
+    )
+    gravity = any(g != 0 for g in sol.gravity)
+    moving = any(v != 0 for o in spec.objects for v in o.velocity)
+    if not moving and not (gravity and liquid):
         problems.append(
-            ShotProblem(path, "objects", f"at most {MAX_PARTICLES:,} particles in all", f"about {int(estimate):,}")
+            ShotProblem(
+                path,
+                "solver.wcsph.sound_speed",
+                "a sound speed in m/s (no gravity on a liquid and no initial speed to derive it from)",
+            )
         )
 
 

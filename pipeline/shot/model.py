@@ -16,6 +16,11 @@ from .render import RenderSpec
 from .shapes import BoxShape, CylinderShape, MeshShape, PlaneShape, Shape, SphereShape  # noqa: F401 (re-exported)
 from .terms import TERMS
 
+# rows of a viscosity table; the solver's per-object tables hold this many
+# (solver/services/object_tables.py MAX_TABLE_ROWS)
+MAX_VISCOSITY_ROWS = 16
+ViscosityTable = Annotated[tuple[tuple[Celsius, PositiveFloat], ...], Field(max_length=MAX_VISCOSITY_ROWS)]
+
 
 # ---------------------------------------------------------------- [shot]
 class ShotSection(Spec):
@@ -47,7 +52,7 @@ class MaterialOverrides(Spec):
     absorption: Annotated[float, Field(ge=0, le=1)] | None = None
     youngs_modulus: Annotated[float, Field(ge=0)] | None = None
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] | None = None
-    viscosity_table: tuple[tuple[Celsius, PositiveFloat], ...] | None = None
+    viscosity_table: ViscosityTable | None = None
 
 
 class Material(Spec):
@@ -65,7 +70,7 @@ class Material(Spec):
     absorption: Annotated[float, Field(ge=0, le=1)]
     youngs_modulus: Annotated[float, Field(ge=0)]
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)]
-    viscosity_table: tuple[tuple[Celsius, PositiveFloat], ...]  # [temperature_c, viscosity_pa_s] rows
+    viscosity_table: ViscosityTable  # [temperature_c, viscosity_pa_s] rows
     sources: tuple[str, ...] = ()
 
     @field_validator("viscosity_table")

@@ -179,3 +179,210 @@ def test_every_preset_is_physical():
     for name in material_presets():
         mat = resolve_material(name, MaterialOverrides())
         assert mat.melting_point_c >= -273.15 and all(t >= -273.15 for t, _ in mat.viscosity_table), name
+
+
+# ---------------------------------------------------------------- geometry: check refuses what run refuses
+def mesh_object(path: str, **shape) -> dict:
+    raw = base_shot()
+    raw["objects"][0]["shape"] = {"type": "mesh", "path": path, **shape}
+    return raw
+
+
+def write_mesh(folder, name: str, mesh) -> str:
+    mesh.export(folder / name)
+    return name
+
+
+@pytest.fixture
+def trimesh():
+    return pytest.importorskip("trimesh")
+
+
+def test_mesh_object_is_checked_and_counted(check, tmp_path, trimesh):
+    name = write_mesh(tmp_path, "ball.stl", trimesh.creation.icosphere(subdivisions=2, radius=0.02))
+    status, err, _ = check(mesh_object(name, translate=(0.05, 0.05, 0.05)), extra=(name,))
+    assert status == 0, err
+
+
+def test_open_mesh_is_refused_by_check(check, tmp_path, trimesh):
+    mesh = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    mesh.faces = mesh.faces[:-2]  # punch a hole
+    name = write_mesh(tmp_path, "open.obj", mesh)
+    assert_refused(
+        check(mesh_object(name, translate=(0.05, 0.05, 0.05)), extra=(name,)),
+        "objects[0].shape.path",
+        "watertight",
+        "open.obj",
+        "open edges",
+    )
+
+
+def test_inside_out_mesh_is_refused(check, tmp_path, trimesh):
+    mesh = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    mesh.invert()
+    name = write_mesh(tmp_path, "inverted.stl", mesh)
+    assert_refused(
+        check(mesh_object(name, translate=(0.05, 0.05, 0.05)), extra=(name,)), "objects[0].shape.path", "volume"
+    )
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl", ".off", ".glb"])
+def test_mesh_of_random_bytes_is_refused(check, tmp_path, suffix):
+    import random
+
+    name = "noise" + suffix
+    (tmp_path / name).write_bytes(random.Random(7).randbytes(4096))
+    text = assert_refused(check(mesh_object(name), extra=(name,)), "objects[0].shape.path", name)
+    assert "Traceback" not in text
+
+
+def test_any_mesh_loader_failure_is_a_shot_error(check, tmp_path, monkeypatch):
+    """trimesh reaches optional modules on some paths (charset_normalizer for undecodable text):
+    whatever it raises, the shot is refused with the file and key, not a traceback."""
+    from solver import seeding
+
+    def broken(path):
+        raise ModuleNotFoundError("No module named 'charset_normalizer'", name="charset_normalizer")
+
+    monkeypatch.setattr(seeding, "read_mesh", broken)
+    (tmp_path / "any.obj").write_bytes(b"\xff\xfe garbage")
+    assert_refused(
+        check(mesh_object("any.obj"), extra=("any.obj",)), "objects[0].shape.path", "charset_normalizer", "any.obj"
+    )
+
+
+def test_collider_mesh_is_checked_too(check, tmp_path, trimesh):
+    mesh = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    mesh.faces = mesh.faces[:-1]
+    name = write_mesh(tmp_path, "open_plate.obj", mesh)
+    raw = base_shot()
+    raw["colliders"][0]["shape"] = {"type": "mesh", "path": name}
+    assert_refused(check(raw, extra=(name,)), "colliders[0].shape.path", "watertight")
+
+
+def test_mesh_outside_the_domain_is_refused(check, tmp_path, trimesh):
+    name = write_mesh(tmp_path, "ball.stl", trimesh.creation.icosphere(subdivisions=2, radius=0.02))
+    raw = mesh_object(name, translate=(5.0, 5.0, 5.0))
+    raw["domain"]["max"] = [0.3, 0.3, 0.3]
+    assert_refused(check(raw, extra=(name,)), "objects[0].shape", "inside the domain", "4.98")
+
+
+def test_large_mesh_is_refused_before_it_is_sampled(check, tmp_path, trimesh):
+    name = write_mesh(tmp_path, "ball.stl", trimesh.creation.icosphere(subdivisions=2, radius=0.5))
+    raw = mesh_object(name, translate=(0.6, 0.6, 0.6))
+    raw["domain"]["max"] = [1.2, 1.2, 1.2]
+    raw["objects"][0]["spacing"] = 0.002  # ~6.5e7 particles: only the mesh's volume says so
+    assert_refused(check(raw, extra=(name,)), "objects[0]", "50,000,000 particles", "objects 6")
+
+
+def test_shape_too_small_for_its_spacing_is_refused(check):
+    raw = _with_value(("objects", 0, "shape", "radius"), 0.001)
+    raw["objects"][0]["spacing"] = 0.01
+    assert_refused(
+        check(raw),
+        "objects[0].shape",
+        "at least one particle at spacing 0.01",
+        "bounds 0.002 x 0.002 x 0.002 m, no lattice point inside",
+    )
+
+
+def test_object_entirely_inside_a_collider_is_refused(check):
+    raw = base_shot()
+    raw["objects"][0]["shape"] = {"type": "box", "min": [0.02, 0.001, 0.02], "max": [0.04, 0.009, 0.04]}
+    raw["objects"][0]["spacing"] = 0.002
+    assert_refused(check(raw), "objects[0].shape", "not entirely inside colliders", "colliders[0] 'plate'")
+
+
+def test_domain_walls_are_counted(check):
+    raw = base_shot()
+    raw["domain"] = {"min": [0.0, 0.0, 0.0], "max": [40.0, 40.0, 40.0], "walls": "particles"}
+    assert_refused(check(raw), "domain.walls", "particles in all", "domain walls 640,")
+    assert_refused(check(raw), "domain.walls", "lattice points sampled at once", "512,8")
+
+
+def test_neighbour_grid_is_sized(check):
+    raw = base_shot()
+    raw["domain"] = {"min": [0.0, 0.0, 0.0], "max": [40.0, 40.0, 40.0], "walls": "none"}
+    assert_refused(check(raw), "domain", "neighbour-grid cells")
+
+
+def test_huge_finite_coordinates_do_not_overflow(check):
+    raw = base_shot()
+    raw["domain"] = {"min": [-1e308, -1e308, -1e308], "max": [1e308, 1e308, 1e308], "walls": "particles"}
+    status, err, _ = check(raw)
+    assert status == 2 and "Traceback" not in err, err
+
+
+def test_sound_speed_that_cannot_be_derived_is_refused(check):
+    raw = base_shot()
+    del raw["solver"]["wcsph"]
+    raw["solver"]["gravity"] = [0.0, 0.0, 0.0]
+    assert_refused(check(raw), "solver.wcsph.sound_speed", "sound speed")
+
+
+def test_short_periodic_axis_is_refused(check):
+    raw = base_shot()
+    raw["domain"]["periodic"] = [True, False, False]
+    raw["domain"]["max"] = [0.02, 0.1, 0.1]
+    raw["objects"][0]["shape"] = {"type": "box", "min": [0.0, 0.02, 0.02], "max": [0.02, 0.05, 0.05]}
+    assert_refused(check(raw), "domain.periodic", "2.5 kernel supports", "axis x is 0.02 m")
+
+
+def test_elasticity_names_objects(check):
+    raw = base_shot()
+    raw["terms"]["elasticity"] = {"objects": ["blob", "nobody"]}
+    assert_refused(check(raw), "terms.elasticity.objects[1]", "'nobody'")
+
+
+def test_viscosity_table_fits_the_solver(check):
+    rows = [[20.0 + k, 1.0] for k in range(17)]
+    raw = _with_value(("objects", 0, "material_overrides", "viscosity_table"), rows)
+    assert_refused(check(raw), "objects[0].material_overrides.viscosity_table", "at most 16")
+
+
+def test_viscosity_table_limit_is_the_solvers():
+    import ast
+    from pathlib import Path
+
+    from pipeline.shot.model import MAX_VISCOSITY_ROWS
+
+    src = Path(__file__).resolve().parents[2] / "solver" / "services" / "object_tables.py"
+    tree = ast.parse(src.read_text())
+    value = next(
+        n.value.value
+        for n in tree.body
+        if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "MAX_TABLE_ROWS" for t in n.targets)
+    )
+    assert value == MAX_VISCOSITY_ROWS
+
+
+def test_initial_speed_above_max_speed_is_refused(check):
+    raw = _with_value(("objects", 0, "velocity"), [200.0, 0.0, 0.0])
+    assert_refused(check(raw), "objects[0].velocity", "solver.max_speed (100 m/s)", "200 m/s")
+
+
+# ---------------------------------------------------------------- a refused run writes nothing
+RUN_REFUSALS = {
+    "too_small": lambda raw: raw["objects"][0].update(spacing=0.05),
+    "inside_collider": lambda raw: raw["objects"][0].update(
+        shape={"type": "box", "min": [0.02, 0.001, 0.02], "max": [0.04, 0.009, 0.04]}, spacing=0.002
+    ),
+    "walls": lambda raw: raw.update(domain={"min": [0.0, 0.0, 0.0], "max": [40.0, 40.0, 40.0]}),
+}
+
+
+@pytest.mark.parametrize("fault", sorted(RUN_REFUSALS))
+def test_refused_run_writes_nothing(tmp_path, monkeypatch, capsys, fault):
+    import sys
+
+    raw = base_shot()
+    RUN_REFUSALS[fault](raw)
+    shot = tmp_path / "shot.toml"
+    shot.write_text(dump_toml(raw))
+    monkeypatch.chdir(tmp_path)
+    taichi_before = "taichi" in sys.modules
+    assert main(["run", str(shot), "--out", str(tmp_path / "run")]) == 2
+    assert f"{shot}: objects[0]" in capsys.readouterr().err or fault == "walls"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["shot.toml"]  # no run folder, no out/, no log
+    if not taichi_before:
+        assert "taichi" not in sys.modules, "a refused run loaded the solver"

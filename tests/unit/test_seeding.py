@@ -90,3 +90,21 @@ def test_lattice_density_calibration():
     for kernel in ("mcg03", "cubic"):
         total = seeding.lattice_density_sum(kernel, 0.01, 0.02)
         assert total * 0.01**3 == pytest.approx(1.0, rel=0.1)
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [
+        SphereShape(type="sphere", center=(0.01, 0.02, 0.0), radius=0.05),
+        BoxShape(type="box", min=(-0.1, 0.0, -0.05), max=(0.1, 0.02, 0.05), rotate_deg=(0, 0, -30)),
+        CylinderShape(type="cylinder", center=(0, 0, 0), radius=0.03, height=0.08, axis="z"),
+    ],
+)
+@pytest.mark.parametrize("max_points", [1, 50, 400, 1 << 18])
+def test_solid_chunks_are_sample_solid_in_slabs(shape, max_points):
+    """The preflight counts particles slab by slab: the same points as sample_solid, same order."""
+    s = 0.006
+    whole = seeding.sample_solid(shape, s, anchor=(-0.2, 0.0, -0.2))
+    chunks = list(seeding.solid_chunks(shape, s, anchor=(-0.2, 0.0, -0.2), max_points=max_points))
+    assert np.array_equal(np.concatenate(chunks), whole)
+    assert len(chunks) > 1 or max_points == 1 << 18  # small budgets do split the lattice

@@ -1,0 +1,155 @@
+"""Preflight: the set-up rules of `tallow run`, applied before anything is written or allocated.
+
+`tallow check` and `tallow run` both call `preflight(shot)` after `load_shot`, so a shot that
+check passes is one run accepts, and a refused run leaves nothing behind (not a log folder).
+Taichi-free: it samples with `solver.seeding` (numpy; trimesh for mesh shapes) the way
+`solver.layout.build_layout` does, and sizes the set-up with `pipeline.shot.budget`.
+
+What it adds to `load_shot`, which sees the spec only:
+- mesh files: that they load, have faces, are watertight and enclose a positive volume;
+- mesh objects inside the domain, and meshes in the particle, lattice and grid estimates;
+- every object holds at least one particle at its spacing, and not all of them inside colliders
+  (solver/layout.py drops object particles within half a spacing of a collider).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .shot import LoadedShot, ShotError, ShotProblem, budget
+from .shot.load import placement_problems
+
+
+@dataclass(frozen=True)
+class Preflight:
+    """A shot that passed: its set-up estimate and its loaded, placed meshes."""
+
+    estimate: budget.Estimate
+    meshes: dict = field(repr=False, default_factory=dict)  # key path -> placed trimesh
+
+
+def preflight(shot: LoadedShot) -> Preflight:
+    """Raise ShotError (every problem, file and key named) for a shot `run` would refuse at set-up."""
+    spec, path = shot.spec, shot.path
+    meshes, problems = _load_meshes(shot)
+    if problems:
+        raise ShotError(problems)
+    stats = {key: _stats(mesh) for key, mesh in meshes.items()}
+    problems += placement_problems(path, spec, {k: (s.lo, s.hi) for k, s in stats.items()})
+    est = budget.estimate(spec, stats)
+    problems += budget.problems(path, spec, est)
+    if problems:  # nothing is sampled for a shot that is out of its domain or too large
+        raise ShotError(problems)
+    problems += _seeding_problems(shot, meshes)
+    if problems:
+        raise ShotError(problems)
+    return Preflight(est, meshes)
+
+
+# ---------------------------------------------------------------- meshes
+def _load_meshes(shot: LoadedShot) -> tuple[dict, list[ShotProblem]]:
+    from solver import seeding
+
+    meshes, problems = {}, []
+    for section, items in (("objects", shot.spec.objects), ("colliders", shot.spec.colliders)):
+        for i, item in enumerate(items):
+            if item.shape.type != "mesh":
+                continue
+            key = f"{section}[{i}].shape.path"
+            file = shot.asset(key)
+            try:
+                mesh = seeding.read_mesh(file)
+            except Exception as exc:  # trimesh raises what its parsers raise: any of them is a bad file
+                problems.append(ShotProblem(shot.path, key, f"a mesh file that loads ({file})", _why(exc)))
+                continue
+            problem = _mesh_problem(mesh)
+            if problem is not None:
+                problems.append(ShotProblem(shot.path, key, f"{problem[0]} ({file})", problem[1]))
+                continue
+            meshes[key] = seeding.place_mesh(item.shape, mesh)
+    return meshes, problems
+
+
+def _mesh_problem(mesh) -> tuple[str, str] | None:
+    import numpy as np
+
+    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+        return "a mesh with faces", "no faces in the file"
+    if not np.all(np.isfinite(mesh.vertices)):
+        return "a mesh with finite vertex coordinates", "NaN or inf vertices"
+    if not mesh.is_watertight:
+        open_edges = _open_edges(mesh)
+        return "a watertight mesh (closed surface)", f"{open_edges} open edges" if open_edges else "not watertight"
+    if not mesh.volume > 0:
+        return "a mesh enclosing a volume, faces facing out", f"volume {float(mesh.volume):.3g} m^3"
+    return None
+
+
+def _open_edges(mesh) -> int:
+    try:
+        from trimesh import grouping
+
+        return len(grouping.group_rows(mesh.edges_sorted, require_count=1))
+    except Exception:  # only for the message
+        return 0
+
+
+def _why(exc: Exception) -> str:
+    text = f"{type(exc).__name__}: {exc}"
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+def _stats(mesh) -> budget.MeshStats:
+    lo, hi = mesh.bounds
+    return budget.MeshStats(
+        tuple(float(v) for v in lo), tuple(float(v) for v in hi), float(mesh.volume), float(mesh.area)
+    )
+
+
+# ---------------------------------------------------------------- seeding (as solver/layout.py)
+def _seeding_problems(shot: LoadedShot, meshes: dict) -> list[ShotProblem]:
+    from solver import seeding
+
+    spec, problems = shot.spec, []
+    for i, obj in enumerate(spec.objects):
+        s = obj.spacing
+        inside, kept, hit = 0, 0, set()
+        for pts in seeding.solid_chunks(obj.shape, s, meshes.get(f"objects[{i}].shape.path"), anchor=spec.domain.min):
+            inside += len(pts)
+            for c, col in enumerate(spec.colliders):
+                if len(pts):
+                    keep = seeding.signed_distance(col.shape, pts, meshes.get(f"colliders[{c}].shape.path")) > s / 2
+                    if not keep.all():
+                        hit.add(c)
+                    pts = pts[keep]
+            kept += len(pts)
+            if kept:
+                break
+        if inside == 0:
+            problems.append(
+                ShotProblem(
+                    shot.path,
+                    f"objects[{i}].shape",
+                    f"a shape that holds at least one particle at spacing {s:g} m",
+                    f"{_size(obj.shape, meshes.get(f'objects[{i}].shape.path'))}, no lattice point inside",
+                )
+            )
+        elif kept == 0:
+            names = ", ".join(f"colliders[{c}] {spec.colliders[c].name!r}" for c in sorted(hit))
+            problems.append(
+                ShotProblem(
+                    shot.path,
+                    f"objects[{i}].shape",
+                    "an object not entirely inside colliders (its particles within half a spacing of a "
+                    "collider are dropped)",
+                    f"all {inside:,} of its particles at spacing {s:g} m lie in {names}",
+                )
+            )
+    return problems
+
+
+def _size(shape, mesh) -> str:
+    from solver import seeding
+
+    lo, hi = seeding.bounds(shape, mesh)
+    return "bounds " + " x ".join(f"{float(h - l):.3g}" for l, h in zip(lo, hi)) + " m"
