@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -149,9 +150,11 @@ def cmd_run(args) -> int:
     if not (start <= frames[0] <= frames[1] <= end):
         raise BadInput(f"--frames: expected a range inside the shot's {start}:{end}, got {frames[0]}:{frames[1]}")
     dirs = RunDirs(args.out or Path("out") / shot.name)
+    _check_run_folder(dirs, "--out" if args.out else "the run folder")
     stages = [s for s in STAGES if s in args.stages]  # canonical order
     if "simulate" in stages:
         preflight(shot)  # what the solver would refuse at set-up, refused before anything is written
+        _check_cache_version(dirs, shot.hash, getattr(args, "resume", False), getattr(args, "overwrite", False))
     for name in stages:  # fail before writing anything if a stage is missing
         from .stages import stage_function
 
@@ -180,6 +183,43 @@ def cmd_run(args) -> int:
         options.progress.close()
     print(json.dumps({"shot": shot.name, "out": str(dirs.root), "log": str(logfile), "stages": results}, indent=2))
     return EXIT_OK
+
+
+def _check_run_folder(dirs: RunDirs, what: str) -> None:
+    """The run folder and its stage folders are folders (or can be made): refused before writing."""
+    root = dirs.root
+    for p in (root, *root.parents):
+        if p.exists() or p.is_symlink():
+            if not p.is_dir():
+                where = "" if p == root else f" ({p} is a file)"
+                raise BadInput(f"{what} {root}: expected a folder or a path where one can be made, got a file{where}")
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise BadInput(f"{what} {root}: expected a folder this user can write to ({p} is not writable)")
+            break
+    for sub in (dirs.cache, dirs.render, dirs.usd, dirs.vdb, dirs.logs):
+        if (sub.exists() or sub.is_symlink()) and not sub.is_dir():
+            raise BadInput(f"{what} {root}: expected {sub} to be a folder, got a file")
+
+
+def _check_cache_version(dirs: RunDirs, shot_hash: str, resume: bool, overwrite: bool) -> None:
+    """The refusals of the simulate stage and CacheWriter (pipeline/cache/writer.py) for a cache of
+    another shot version, made before the run writes its log or builds the simulation."""
+    manifest = dirs.cache / "manifest.json"
+    if not manifest.is_file():
+        return
+    try:
+        old_hash = json.loads(manifest.read_text())["shot"]["hash"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        if overwrite and not resume:
+            return
+        raise CacheError(f"{manifest}: unreadable manifest ({exc}); pass --overwrite to replace it") from None
+    if resume and old_hash != shot_hash:
+        raise CacheError(f"{dirs.cache}: --resume needs a cache of this shot version (hash differs)")
+    if old_hash != shot_hash and not overwrite:
+        raise CacheError(
+            f"{dirs.cache}: holds a run of another shot version (hash {str(old_hash)[:12]}, this shot "
+            f"{shot_hash[:12]}); use --overwrite to replace it or choose another --out"
+        )
 
 
 def _progress_printer():

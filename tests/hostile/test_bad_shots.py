@@ -386,3 +386,52 @@ def test_refused_run_writes_nothing(tmp_path, monkeypatch, capsys, fault):
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["shot.toml"]  # no run folder, no out/, no log
     if not taichi_before:
         assert "taichi" not in sys.modules, "a refused run loaded the solver"
+
+
+# ---------------------------------------------------------------- the run folder
+@pytest.fixture
+def good_shot(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "shot.toml"
+    path.write_text(dump_toml(base_shot()))
+    return path
+
+
+def _tree(folder) -> dict:
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None) for p in folder.rglob("*")}
+
+
+@pytest.mark.parametrize(
+    "layout,out",
+    [
+        ({"taken": b"not a folder"}, "taken"),
+        ({"taken": b"not a folder"}, "taken/run"),
+        ({"run/logs": b"a file where the logs go"}, "run"),
+        ({"run/cache": b"a file where the cache goes"}, "run"),
+    ],
+    ids=["out_is_a_file", "out_under_a_file", "logs_is_a_file", "cache_is_a_file"],
+)
+def test_out_that_is_not_a_folder_is_refused(good_shot, capsys, layout, out):
+    folder = good_shot.parent
+    for name, data in layout.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_bytes(data)
+    before = _tree(folder)
+    assert main(["run", str(good_shot), "--out", str(folder / out)]) == 2
+    err = capsys.readouterr().err
+    assert "expected" in err and "a file" in err and "Traceback" not in err, err
+    assert _tree(folder) == before
+
+
+@pytest.mark.parametrize("resume", [False, True])
+def test_cache_of_another_shot_version_is_refused_before_the_log(good_shot, capsys, resume):
+    folder = good_shot.parent
+    manifest = folder / "run" / "cache" / "manifest.json"
+    manifest.parent.mkdir(parents=True)
+    manifest.write_text('{"shot": {"name": "hostile", "hash": "0123456789abcdef"}}')
+    before = _tree(folder)
+    argv = ["run", str(good_shot), "--out", str(folder / "run")] + (["--resume"] if resume else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert ("--resume needs a cache of this shot version" if resume else "another shot version") in err, err
+    assert _tree(folder) == before  # no logs/ beside the cache
