@@ -43,7 +43,7 @@ test: setup
 	$(PY) -m pytest -q
 
 test-fast: setup
-	$(PY) -m pytest -q -m "not slow" tests/unit tests/test_architecture.py
+	$(PY) -m pytest -q -m "not slow" tests/unit tests/hostile tests/test_architecture.py
 
 lint: setup
 	$(VENV)/bin/ruff check .
@@ -58,4 +58,4 @@ bench: setup
 	$(VENV)/bin/tallow bench solver
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache .hypothesis
