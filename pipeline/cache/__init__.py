@@ -1,7 +1,16 @@
 """The cache contract (numpy and the standard library only)."""
 
-from .errors import CacheError
-from .reader import CacheReader, Frame
+from .errors import (
+    AttributeMismatch,
+    CacheError,
+    DamagedFrame,
+    FrameError,
+    MisplacedFrame,
+    MissingFrame,
+    NonFiniteFrame,
+    UnreadableFrame,
+)
+from .reader import CacheReader, CacheScan, Frame
 from .schema import (
     CORE_ATTRIBUTES,
     KNOWN_ATTRIBUTES,
@@ -16,16 +25,24 @@ from .writer import CacheWriter, atomic_write_bytes
 
 __all__ = [
     "Attribute",
+    "AttributeMismatch",
     "CORE_ATTRIBUTES",
     "CacheError",
     "CacheReader",
+    "CacheScan",
     "CacheWriter",
+    "DamagedFrame",
     "Frame",
+    "FrameError",
     "KNOWN_ATTRIBUTES",
     "MANIFEST",
     "Manifest",
+    "MisplacedFrame",
+    "MissingFrame",
+    "NonFiniteFrame",
     "PHASES",
     "SCHEMA_VERSION",
+    "UnreadableFrame",
     "atomic_write_bytes",
     "frame_filename",
 ]

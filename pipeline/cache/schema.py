@@ -5,7 +5,9 @@ One folder per run:
     particles.<frame:04d>.npz   one per frame, written atomically (temp file + rename)
 
 Each frame file holds one array per attribute (leading axis = particle) plus `__meta__`, a uint8
-array of UTF-8 JSON (time, substeps, counters, restart state). Nothing is ever pickled.
+array of UTF-8 JSON: the frame number and shot hash (recorded by the writer; caches written before
+it lack them), time = (frame - frame_start) / fps in s, and what the solver adds (substeps, counters,
+restart state). Nothing is ever pickled. The reader checks every frame against all of this.
 """
 
 from __future__ import annotations

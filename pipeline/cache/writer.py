@@ -77,7 +77,10 @@ class CacheWriter:
         atomic_write_bytes(self.folder / MANIFEST, json.dumps(manifest.to_json(), indent=2).encode())
 
     def write_frame(self, frame: int, arrays: dict[str, np.ndarray], meta: dict | None = None) -> Path:
-        """Check every attribute against the contract, then write the frame atomically."""
+        """Check every attribute against the contract, then write the frame atomically.
+
+        The frame's metadata records its frame number and the shot hash beside `meta`, so that the
+        reader can tell a frame file from another frame's or another run's."""
         if not self.manifest.frame_start <= frame <= self.manifest.frame_end:
             raise CacheError(
                 f"frame {frame} outside the run's range {self.manifest.frame_start}..{self.manifest.frame_end}"
@@ -91,8 +94,12 @@ class CacheWriter:
                 attr.check(np.asarray(arrays[attr.name]), count)
             except ValueError as exc:
                 raise CacheError(f"frame {frame}: {exc}") from None
+        meta = dict(meta or {})
+        for key, value in (("frame", frame), ("shot_hash", self.manifest.shot_hash)):
+            if meta.setdefault(key, value) != value:  # the reader checks both against the file's name and manifest
+                raise CacheError(f"frame {frame}: meta {key!r} is {meta[key]!r}, expected {value!r}")
         payload = dict(arrays)
-        payload[META_KEY] = np.frombuffer(json.dumps(meta or {}, sort_keys=True).encode(), dtype=np.uint8)
+        payload[META_KEY] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
         path = self.folder / frame_filename(frame)
         with atomic_file(path) as f:
             np.savez(f, **payload)

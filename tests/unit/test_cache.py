@@ -52,7 +52,7 @@ def test_round_trip_every_attribute(tmp_path):
     frames = {}
     for f, n in ((1001, 17), (1002, 0), (1003, 123)):  # count changes between frames, and zero
         frames[f] = sample(n, rng, attrs)
-        w.write_frame(f, frames[f], meta={"time": f / 24})
+        w.write_frame(f, frames[f], meta={"time": (f - 1001) / 24})
     w.finalize("complete", {"removed_mass": 0.0})
     r = CacheReader(tmp_path)
     assert r.manifest.status == "complete"
@@ -60,7 +60,7 @@ def test_round_trip_every_attribute(tmp_path):
     assert r.last_complete_frame() == 1003
     for f, arrays in frames.items():
         with r.frame(f) as fr:
-            assert fr.meta["time"] == pytest.approx(f / 24)
+            assert fr.meta["time"] == pytest.approx((f - 1001) / 24) and fr.meta["frame"] == f
             for a in attrs:
                 got = fr[a.name]
                 assert got.dtype == np.dtype(a.dtype)
@@ -97,7 +97,9 @@ def test_object_array_refused(tmp_path):
     arrays["mass"] = np.array([1, "x", None], dtype=object)
     np.savez(path, **arrays)
     r = CacheReader(tmp_path)
-    with r.frame(1002) as fr:
+    with pytest.raises(CacheError, match="refused"):
+        r.frame(1002)  # validated on opening (from the .npy header: nothing is unpickled)
+    with r.frame(1002, validate=False) as fr:
         with pytest.raises(CacheError, match="refused"):
             fr["mass"]
 
