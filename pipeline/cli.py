@@ -190,9 +190,10 @@ def _progress_printer():
 
 
 def cmd_info(args) -> int:
+    """Describe a cache, every frame validated: the last valid frame, the damaged and the missing ones."""
     reader = CacheReader(args.cache)
     m = reader.manifest
-    frames = reader.frames()
+    scan = reader.scan()
     info = {
         "folder": str(args.cache),
         "shot": m.shot_name,
@@ -201,18 +202,22 @@ def cmd_info(args) -> int:
         "code_version": m.code_version,
         "fps": m.fps,
         "frame_range": [m.frame_start, m.frame_end],
-        "frames_on_disk": len(frames),
-        "last_complete_frame": reader.last_complete_frame(),
+        "frames_on_disk": len(scan.on_disk),
+        "last_valid_frame": scan.last_valid,  # the end of the unbroken run of valid frames from the start
+        "damaged_frames": {str(f): problem for f, problem in scan.damaged.items()},
+        "missing_frames": scan.missing,
         "attributes": [f"{a.name} {a.dtype}{list(a.shape) or ''} [{a.unit}]" for a in m.attributes],
         "stats": m.stats,
     }
-    if frames:
-        with reader.frame(frames[-1]) as f:
+    if scan.valid:
+        with reader.frame(scan.valid[-1], validate=False) as f:  # validated by the scan
             info["particles_last_frame"] = f.count
     if args.json:
         print(json.dumps(info, indent=2))
     else:
         for k, v in info.items():
+            if k == "damaged_frames":
+                v = "none" if not v else "".join(f"\n{'':>22}{f}: {problem}" for f, problem in v.items())
             print(f"{k:>20}: {v}")
     return EXIT_OK
 
