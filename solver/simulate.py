@@ -187,11 +187,31 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
             from pipeline.cache import CacheError
 
             raise CacheError(f"{dirs.cache}: --resume needs a cache of this shot version (hash differs)")
+        # the last frame of the unbroken run of valid frames: a missing or damaged frame ends it,
+        # and everything after it is simulated again (the frames there are dropped below)
+        from pipeline.cache import DamagedFrame
+
         last = reader.last_complete_frame()
-        if last is not None:
-            with reader.frame(last) as f:
-                restart = (f.arrays(), f.meta)
-            first = last
+        after = start if last is None else last + 1
+        stop = reader.check(after) if after <= spec.shot.frames[1] else None
+        if not isinstance(stop, DamagedFrame):
+            stop = None  # missing: an interrupted run, nothing to report
+        while last is not None:
+            try:  # a member failing its CRC shows only on a full read: fall back past it too
+                with reader.frame(last) as f:
+                    restart = (f.arrays(), f.meta)
+                first = last
+                break
+            except DamagedFrame as exc:
+                stop, last = exc, (last - 1 if last > start else None)
+        if stop is not None:
+            log.warning(
+                "resume: %s; resuming from %s, the frames after it are simulated again",
+                stop,
+                f"frame {first}" if restart is not None else "the start",
+            )
+        elif restart is None:
+            log.warning("resume: %s holds no valid frame %d; simulating from the start", dirs.cache, start)
     sim = Simulation(shot, options.arch, restart=restart)
     manifest = Manifest(
         shot_name=shot.name,
