@@ -3,7 +3,8 @@
     render_stage(shot, dirs, options) -> {"frames", "seconds_per_frame", ...}
 
 Reads `dirs.cache` with the cache reader only (never the solver), renders frames
-options.frames[0]..[1] to `dirs.render/<shot>.<frame:04d>.png`."""
+options.frames[0]..[1] to `dirs.render/<shot>.<frame:04d>.png`. A frame of that range that is
+missing or damaged stops the stage before it writes anything (a `FrameError`, exit status 2)."""
 
 from __future__ import annotations
 
@@ -42,13 +43,8 @@ def render_stage(shot, dirs, options) -> dict:
     reader = CacheReader(dirs.cache)
     if reader.manifest.shot_name != shot.name:
         raise CacheError(f"{dirs.cache}: a cache of shot {reader.manifest.shot_name!r}, not {shot.name!r}")
-    have = set(reader.frames())
-    frames = [f for f in range(options.frames[0], options.frames[1] + 1) if f in have]
-    missing = sorted(set(range(options.frames[0], options.frames[1] + 1)) - have)
-    if missing:
-        log.warning("render: %d frames not in the cache, skipped (first %d)", len(missing), missing[0])
-    if not frames:
-        raise CacheError(f"{dirs.cache}: none of frames {options.frames[0]}-{options.frames[1]} are cached")
+    # every frame validated before anything is written; a missing or damaged one is bad input, as in export
+    frames = reader.require(list(range(options.frames[0], options.frames[1] + 1)))
     dirs.render.mkdir(parents=True, exist_ok=True)
 
     gl = create_context()

@@ -327,18 +327,24 @@ class CacheReader:
         return f
 
     def require(self, frames: list[int]) -> list[int]:
-        """`frames`, each checked; the first missing or damaged one raises (naming any others too)."""
+        """`frames`, each validated, for a stage that needs them all (render, export).
+
+        The first missing or damaged frame raises its `FrameError`, the others named in its message,
+        so that the stage fails before it writes anything."""
         problems = [(f, p) for f in frames if (p := self.check(f)) is not None]
-        if problems:
-            first = problems[0][1]
-            if len(problems) > 1:
-                others = ", ".join(
-                    f"{f} ({'missing' if isinstance(p, MissingFrame) else 'damaged'})" for f, p in problems[1:6]
-                )
-                more = " ..." if len(problems) > 6 else ""
-                raise type(first)(first.path, first.frame, f"{first.problem}; also unusable: {others}{more}")
-            raise first
-        return list(frames)
+        if not problems:
+            return list(frames)
+        first = problems[0][1]
+        text = first.problem
+        if len(problems) > 1:
+            others = ", ".join(
+                f"{f} ({'missing' if isinstance(p, MissingFrame) else 'damaged'})" for f, p in problems[1:6]
+            )
+            text += f"; also unusable: {others}{' ...' if len(problems) > 6 else ''}"
+        text += (
+            "; simulate it again (tallow run --resume rewrites from the last valid frame) or choose --frames without it"
+        )
+        raise type(first)(first.path, first.frame, text)
 
     def read(self, frame: int, names: list[str] | None = None) -> dict[str, np.ndarray]:
         with self.frame(frame) as f:

@@ -16,20 +16,13 @@ BOUNDARY = PHASES["boundary"]
 
 
 def frames_to_export(reader: CacheReader, frame_range: tuple[int, int] | None) -> list[int]:
-    """Every frame of `frame_range` (default: the manifest's range); a frame the cache lacks is an error."""
+    """Every frame of `frame_range` (default: the manifest's range), each validated before anything
+    is written: a frame the cache lacks or holds damaged raises its `FrameError` (bad input)."""
     m = reader.manifest
     start, end = frame_range or (m.frame_start, m.frame_end)
     if start > end:
         raise CacheError(f"frame range {start}:{end} is empty")
-    have = set(reader.frames())
-    missing = [f for f in range(start, end + 1) if f not in have]
-    if missing:
-        shown = ", ".join(map(str, missing[:5])) + (" ..." if len(missing) > 5 else "")
-        raise CacheError(
-            f"{reader.folder}: frames {start}-{end} asked for, the cache lacks {len(missing)} "
-            f"of them ({shown}); simulate them first or export a smaller --frames range"
-        )
-    return list(range(start, end + 1))
+    return reader.require(list(range(start, end + 1)))
 
 
 @dataclass(frozen=True)
