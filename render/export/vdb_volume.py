@@ -14,7 +14,11 @@ Boundary (collider/wall) particles are not fluid and are left out. Files: vdb/<s
 from __future__ import annotations
 
 import json
+import logging
+import os
+import re
 import shutil
+import socket
 import subprocess
 import tempfile
 import time
@@ -29,6 +33,8 @@ from pipeline.shot.export import VdbSpec
 
 from .fluid import fluid_selection, frames_to_export, open_cache_of
 from .splat import SplatTooLarge, VoxelBlock, splat
+
+log = logging.getLogger("tallow")
 
 STAGE = "vdb"
 WRITER = Path(__file__).with_name("vdb_writer.py")
@@ -96,6 +102,49 @@ class WriterProcess:
         self._stderr.close()
 
 
+# An export's scratch folder vdb/.tallow-vdb-<host>-<pid>-<random>/ (the .npy grids on their way to
+# the writer), removed when the export ends; one that a killed export left behind goes when the next
+# export into that folder starts, as do the writer's half-written `.<file>.vdb.<pid>.tmp` files.
+SCRATCH_PREFIX = ".tallow-vdb-"
+SCRATCH_NAME = re.compile(r"^\.tallow-vdb-(?P<host>[A-Za-z0-9._]+)-(?P<pid>\d+)-[A-Za-z0-9_]+$")
+WRITER_TMP = re.compile(r"^\..+\.vdb\.(?P<pid>\d+)\.tmp$")
+
+
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9.]", "_", socket.gethostname())
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    return True
+
+
+def remove_stale_scratch(out_dir: Path) -> list[Path]:
+    """Remove what killed exports left in `out_dir`: scratch folders whose process on this host is
+    gone (or of the older, unnamed kind) and the writer's temp files of dead writers."""
+    if not out_dir.is_dir():
+        return []
+    removed = []
+    for p in sorted(out_dir.iterdir()):
+        if p.name.startswith(SCRATCH_PREFIX) and p.is_dir():
+            m = SCRATCH_NAME.match(p.name)
+            if m and (m["host"] != _host() or int(m["pid"]) == os.getpid() or _pid_alive(int(m["pid"]))):
+                continue  # a running export's (here or on another host)
+            shutil.rmtree(p, ignore_errors=True)
+        elif (m := WRITER_TMP.match(p.name)) and p.is_file() and not _pid_alive(int(m["pid"])):
+            p.unlink(missing_ok=True)
+        else:
+            continue
+        log.info("vdb: removed %s, left by an export that was killed", p)
+        removed.append(p)
+    return removed
+
+
 def frame_path(out_dir: Path, shot_name: str, frame: int) -> Path:
     return out_dir / f"{shot_name}.{frame:04d}.vdb"
 
@@ -145,11 +194,13 @@ def export_vdb(
 ) -> dict:
     """Splat every frame and write it with OpenVDB out of process; returns the figures."""
     t0 = time.perf_counter()
+    remove_stale_scratch(out_dir)
     versions = probe_writer(spec.python)  # before any work: a missing writer is a set-up problem
     m = reader.manifest
     frames = frames_to_export(reader, frame_range)
     out_dir.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=".tallow-vdb-", dir=out_dir))  # same disk: renames stay atomic
+    # same disk: renames stay atomic; host and pid in the name tell a killed export's from a running one's
+    scratch = Path(tempfile.mkdtemp(prefix=f"{SCRATCH_PREFIX}{_host()}-{os.getpid()}-", dir=out_dir))
     particles, mass, splat_s = 0, 0.0, 0.0
     writer = WriterProcess(spec.python, scratch)
     try:
