@@ -231,13 +231,19 @@ class RunLock:
                 if _remove_stale(path, holder):
                     recovered.append(holder)
                 continue
-            with os.fdopen(fd, "w") as f:
-                f.write(json.dumps(me))
+            try:
+                with os.fdopen(fd, "w") as f:
+                    f.write(json.dumps(me))
+            except BaseException:  # a full disk, say: leave no empty lock behind
+                path.unlink(missing_ok=True)
+                raise
             return RunLock(path, me, recovered)
         raise RunLocked(f"{path}: could not take the run folder's lock (it kept changing hands)")
 
     def release(self) -> None:
-        """Remove the lock if it is still this one's."""
+        """Remove the lock if it is still this one's (and this is the process that took it, not a fork)."""
+        if self.holder["pid"] != os.getpid():
+            return
         holder = _read_holder(self.path)
         if holder is not None and holder.get("token") == self.holder["token"]:
             self.path.unlink(missing_ok=True)
