@@ -2,12 +2,19 @@
 
 The offline cache (compiled kernels) lives in one place: $TALLOW_CACHE_DIR/taichi, default
 ~/.cache/tallow/taichi.
+
+Taichi's own output goes to stderr, so that stdout carries only a command's output (its JSON):
+Taichi 1.7.4 prints its banner ("[Taichi] version ...", at `import taichi`) and "[Taichi] Starting
+on arch=..." (in `ti.init`) with Python's print to sys.stdout; its C++ logger already writes to
+stderr. `init` runs both inside `stdout_to_stderr()`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import sys
 from pathlib import Path
 
 log = logging.getLogger("tallow")
@@ -17,6 +24,40 @@ _state: dict = {}
 def cache_dir() -> Path:
     root = Path(os.environ.get("TALLOW_CACHE_DIR", Path.home() / ".cache" / "tallow"))
     return root / "taichi"
+
+
+@contextlib.contextmanager
+def stdout_to_stderr():
+    """File descriptor 1 points at stderr inside the block and is restored after it.
+
+    The switch is made on the descriptor, not on sys.stdout: whatever writes to fd 1 follows (C++
+    included), and sys.stdout stays the object Taichi sees at import (a sys.stdout other than
+    sys.__stdout__ makes Taichi take the process for a notebook and wrap every kernel call to copy
+    kernel prints into it). sys.stdout is flushed on entry (what was printed before goes to stdout)
+    and on exit (what was printed inside goes to stderr). Without a stdout or a stderr descriptor
+    the block runs as it is.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:
+        saved = None
+    if saved is not None:
+        try:
+            os.dup2(2, 1)
+        except OSError:
+            os.close(saved)
+            saved = None
+    try:
+        yield
+    finally:
+        if saved is not None:
+            if sys.stdout is not None:
+                sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
 
 
 def _cuda_driver_present() -> bool:
@@ -42,8 +83,10 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
     substep). The NaN watchdog tests the bits of a float, which no fast-math flag folds.
 
     A second call with another arch re-initialises (tests run CPU only; the CLI calls once).
+    Taichi's banner and "Starting on arch" lines go to stderr (stdout_to_stderr).
     """
-    import taichi as ti
+    with stdout_to_stderr():
+        import taichi as ti
 
     if _state.get("arch_request") == arch and _state.get("debug") == debug:
         return _state["arch"]
@@ -58,18 +101,19 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
     last_error = None
     for candidate in choices:
         try:
-            ti.init(
-                arch=candidate,
-                default_fp=ti.f32,
-                default_ip=ti.i32,
-                offline_cache=True,
-                fast_math=True,
-                offline_cache_file_path=str(cache),
-                log_level=ti.WARN,
-                debug=debug,
-                random_seed=0,
-                cpu_max_num_threads=os.cpu_count(),
-            )
+            with stdout_to_stderr():
+                ti.init(
+                    arch=candidate,
+                    default_fp=ti.f32,
+                    default_ip=ti.i32,
+                    offline_cache=True,
+                    fast_math=True,
+                    offline_cache_file_path=str(cache),
+                    log_level=ti.WARN,
+                    debug=debug,
+                    random_seed=0,
+                    cpu_max_num_threads=os.cpu_count(),
+                )
             used = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
             if arch == "gpu" and used in ("x64", "arm64"):
                 raise RuntimeError("no GPU backend available")

@@ -1,0 +1,31 @@
+"""What the `tallow` command prints: only its own output on stdout (JSON with --json; logs and
+Taichi's banner on stderr)."""
+
+import json
+import subprocess
+from pathlib import Path
+
+from render.export.synthetic import write_synthetic_cache
+
+ROOT = Path(__file__).resolve().parents[1]
+BANNER = "[Taichi] version"
+
+
+def tallow(cmd, *args, timeout=300):
+    return subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+
+
+def test_validate_json_is_only_json(tallow_cmd):
+    proc = tallow(tallow_cmd, "validate", "radiative_cooling", "--quick", "--json")
+    assert proc.returncode in (0, 1), proc.stderr  # 1: a case failed its tolerance, still JSON
+    results = json.loads(proc.stdout)
+    assert [r["case"] for r in results] == ["radiative_cooling"]
+    assert BANNER in proc.stderr and "Starting on arch" in proc.stderr
+
+
+def test_info_json_is_only_json(tallow_cmd, tmp_path):
+    write_synthetic_cache(tmp_path / "cache", particles=200, frames=(1001, 1002), boundary=20)
+    proc = tallow(tallow_cmd, "info", tmp_path / "cache", "--json")
+    assert proc.returncode == 0, proc.stderr
+    info = json.loads(proc.stdout)
+    assert info["shot"] == "synthetic" and info["frames_on_disk"] == 2
