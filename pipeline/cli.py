@@ -1,6 +1,9 @@
 """The `tallow` command.
 
 Exit status: 0 success, 2 bad input (shot, arguments, foreign cache), 1 failure during the run.
+
+stdout carries only a command's own output (a table, or with --json one JSON document); logs,
+progress and Taichi's banner go to stderr.
 """
 
 from __future__ import annotations
@@ -10,6 +13,8 @@ import json
 import logging
 import sys
 from pathlib import Path
+
+from solver import runtime
 
 from .cache import CacheError, CacheReader
 from .errors import BadInput, RunFailure, StageUnavailable
@@ -101,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    runtime.quiet_taichi_import()  # Taichi's banner to stderr, whichever module imports taichi first
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     try:

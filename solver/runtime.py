@@ -6,12 +6,16 @@ The offline cache (compiled kernels) lives in one place: $TALLOW_CACHE_DIR/taich
 Taichi's own output goes to stderr, so that stdout carries only a command's output (its JSON):
 Taichi 1.7.4 prints its banner ("[Taichi] version ...", at `import taichi`) and "[Taichi] Starting
 on arch=..." (in `ti.init`) with Python's print to sys.stdout; its C++ logger already writes to
-stderr. `init` runs both inside `stdout_to_stderr()`.
+stderr. `init` runs both inside `stdout_to_stderr()`; `quiet_taichi_import()` does the same for
+the first `import taichi` of the process wherever it happens (a solver module imports taichi at
+its top, and `assemble` imports those before it calls `init`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib.abc
+import importlib.util
 import logging
 import os
 import sys
@@ -58,6 +62,33 @@ def stdout_to_stderr():
                 sys.stdout.flush()
             os.dup2(saved, 1)
             os.close(saved)
+
+
+class _QuietTaichiImport(importlib.abc.MetaPathFinder):
+    """First on sys.meta_path until taichi is imported: runs that import inside stdout_to_stderr()."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != "taichi":
+            return None
+        with contextlib.suppress(ValueError):
+            sys.meta_path.remove(self)  # one use; the finders after it find the real spec
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.loader is not None and hasattr(spec.loader, "exec_module"):
+            exec_module = spec.loader.exec_module
+
+            def quiet_exec_module(module):
+                with stdout_to_stderr():
+                    exec_module(module)
+
+            spec.loader.exec_module = quiet_exec_module
+        return spec
+
+
+def quiet_taichi_import() -> None:
+    """Send the banner of this process's first `import taichi` to stderr, whichever module imports
+    it (the CLI calls this first; `init` is quiet on its own). Imports nothing itself."""
+    if "taichi" not in sys.modules and not any(isinstance(f, _QuietTaichiImport) for f in sys.meta_path):
+        sys.meta_path.insert(0, _QuietTaichiImport())
 
 
 def _cuda_driver_present() -> bool:

@@ -3,6 +3,7 @@ Taichi's banner on stderr)."""
 
 import json
 import subprocess
+import sys
 from pathlib import Path
 
 from render.export.synthetic import write_synthetic_cache
@@ -29,3 +30,24 @@ def test_info_json_is_only_json(tallow_cmd, tmp_path):
     assert proc.returncode == 0, proc.stderr
     info = json.loads(proc.stdout)
     assert info["shot"] == "synthetic" and info["frames_on_disk"] == 2
+
+
+def test_run_json_is_only_json_though_the_solver_imports_taichi_before_init(tallow_cmd, cube_shot, tmp_path):
+    """`assemble` imports the kernel modules (and so taichi) before it initialises the runtime."""
+    cube_shot()
+    run = ["run", tmp_path / "cube.toml", "--stages", "simulate", "--frames", "1001:1001", "--out", tmp_path / "run"]
+    proc = tallow(tallow_cmd, *run)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["shot"] == "cube"
+    assert BANNER in proc.stderr
+
+
+def test_the_first_taichi_import_goes_to_stderr_wherever_it_happens():
+    code = (
+        "from solver import runtime; runtime.quiet_taichi_import(); import solver.kernels; "
+        "import taichi; print('only this')"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == "only this\n"
+    assert BANNER in proc.stderr
