@@ -16,6 +16,7 @@ from pathlib import Path
 
 from solver import runtime
 
+from . import __version__
 from .cache import CacheError, CacheReader
 from .errors import BadInput, RunFailure, StageUnavailable
 from .shot import ShotError, load_shot
@@ -46,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="tallow: melting shots from shot file to caches, renders and USD/VDB.",
         epilog="Exit status: 0 success, 2 bad input, 1 failure during the run.",
     )
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     c = sub.add_parser("check", help="validate shot files only (writes nothing)")

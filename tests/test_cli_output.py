@@ -1,11 +1,13 @@
 """What the `tallow` command prints: only its own output on stdout (JSON with --json; logs and
-Taichi's banner on stderr)."""
+Taichi's banner on stderr), and `--version`."""
 
 import json
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
+import pipeline
 from render.export.synthetic import write_synthetic_cache
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -14,6 +16,15 @@ BANNER = "[Taichi] version"
 
 def tallow(cmd, *args, timeout=300):
     return subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+
+
+def test_version_prints_the_package_version(tallow_cmd):
+    proc = tallow(tallow_cmd, "--version")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == f"tallow {pipeline.__version__}\n"
+    # the version lives twice, in the package and in the project metadata: they must agree
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["version"] == pipeline.__version__
 
 
 def test_validate_json_is_only_json(tallow_cmd):
