@@ -3,7 +3,8 @@
 Exit status: 0 success, 2 bad input (shot, arguments, foreign cache), 1 failure during the run.
 
 stdout carries only a command's own output (a table, or with --json one JSON document); logs,
-progress and Taichi's banner go to stderr.
+progress and Taichi's banner go to stderr. A reader that closes stdout early (`tallow ... | head`)
+ends the command quietly with exit status 1 (its output was not all delivered), no traceback.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -108,7 +110,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit status (see the module docstring; 1 when stdout closed early)."""
     runtime.quiet_taichi_import()  # Taichi's banner to stderr, whichever module imports taichi first
+    try:
+        try:
+            return _dispatch(argv)
+        finally:
+            sys.stdout.flush()  # a closed pipe shows here, inside the try, not at interpreter exit
+    except BrokenPipeError:
+        # the reader has gone (`| head`): Python's last flush at exit must find somewhere to write
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return EXIT_FAILURE
+
+
+def _dispatch(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     try:

@@ -1,5 +1,5 @@
 """What the `tallow` command prints: only its own output on stdout (JSON with --json; logs and
-Taichi's banner on stderr), and `--version`."""
+Taichi's banner on stderr), `--version`, and a quiet end when the reader closes stdout early."""
 
 import json
 import subprocess
@@ -7,8 +7,11 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 import pipeline
-from render.export.synthetic import write_synthetic_cache
+from pipeline.cache import CORE_ATTRIBUTES, CacheWriter, Manifest
+from render.export.synthetic import OBJECTS, frame_arrays, write_synthetic_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 BANNER = "[Taichi] version"
@@ -62,3 +65,34 @@ def test_the_first_taichi_import_goes_to_stderr_wherever_it_happens():
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == "only this\n"
     assert BANNER in proc.stderr
+
+
+def test_a_reader_that_stops_after_the_first_line_gets_no_traceback(tallow_cmd, tmp_path):
+    """`tallow info CACHE --json | head -1`, with an output larger than a pipe holds (64 KiB), so
+    that the command is still writing when the reader goes."""
+    manifest = Manifest(
+        shot_name="big",
+        shot_hash="0" * 64,
+        code_version="tests",
+        fps=24.0,
+        frame_start=1001,
+        frame_end=1001,
+        attributes=CORE_ATTRIBUTES,
+        solver={},
+        objects=OBJECTS,
+    )
+    writer = CacheWriter(tmp_path / "cache", manifest, overwrite=True)
+    writer.write_frame(1001, frame_arrays(0, 100, 0.004, 10, np.random.default_rng(0)))
+    writer.finalize("complete", stats={f"escaped_particles_{i:05d}": i for i in range(5000)})  # ~200 KB of JSON
+    proc = subprocess.Popen(
+        [*tallow_cmd, "info", str(tmp_path / "cache"), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    try:
+        assert proc.stdout.readline() == b"{\n"
+        proc.stdout.close()
+        err = proc.stderr.read().decode()
+        status = proc.wait(timeout=60)
+    finally:
+        proc.kill()
+    assert status == 1, err
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
