@@ -91,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="run validation cases against their references")
     v.add_argument("cases", nargs="*", metavar="CASE")
     v.add_argument("--list", action="store_true", help="list the cases")
-    v.add_argument("--json", action="store_true", help="print one JSON list of results")
+    v.add_argument("--json", action="store_true", help="print one JSON list of results (with --list: of the cases)")
     v.add_argument("--quick", action="store_true", help="the small variants the test suite runs")
     v.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="cpu")
 
@@ -245,6 +245,11 @@ def cmd_info(args) -> int:
 def cmd_validate(args) -> int:
     from .validation.cli import run_cli
 
+    if args.list and args.json:  # run_cli's --list prints a table
+        from .validation.registry import CASES
+
+        print(json.dumps([{"case": n, "description": c.description} for n, c in CASES.items()], indent=2))
+        return EXIT_OK
     return run_cli(args)
 
 

@@ -38,6 +38,13 @@ def test_validate_json_is_only_json(tallow_cmd):
     assert BANNER in proc.stderr and "Starting on arch" in proc.stderr
 
 
+def test_validate_list_json_is_only_json(tallow_cmd):
+    proc = tallow(tallow_cmd, "validate", "--list", "--json")
+    assert proc.returncode == 0, proc.stderr
+    cases = json.loads(proc.stdout)
+    assert "radiative_cooling" in [c["case"] for c in cases] and all(c["description"] for c in cases)
+
+
 def test_info_json_is_only_json(tallow_cmd, tmp_path):
     write_synthetic_cache(tmp_path / "cache", particles=200, frames=(1001, 1002), boundary=20)
     proc = tallow(tallow_cmd, "info", tmp_path / "cache", "--json")
