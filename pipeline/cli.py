@@ -1,6 +1,10 @@
 """The `tallow` command.
 
 Exit status: 0 success, 2 bad input (shot, arguments, foreign cache), 1 failure during the run.
+
+stdout carries only a command's own output (a table, or with --json one JSON document); logs,
+progress and Taichi's banner go to stderr. A reader that closes stdout early (`tallow ... | head`)
+ends the command quietly with exit status 1 (its output was not all delivered), no traceback.
 """
 
 from __future__ import annotations
@@ -12,6 +16,9 @@ import os
 import sys
 from pathlib import Path
 
+from solver import runtime
+
+from . import __version__
 from .cache import CacheError, CacheReader
 from .errors import BadInput, RunFailure, StageUnavailable
 from .preflight import preflight
@@ -43,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="tallow: melting shots from shot file to caches, renders and USD/VDB.",
         epilog="Exit status: 0 success, 2 bad input, 1 failure during the run.",
     )
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     c = sub.add_parser("check", help="validate shot files only (writes nothing)")
@@ -84,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="run validation cases against their references")
     v.add_argument("cases", nargs="*", metavar="CASE")
     v.add_argument("--list", action="store_true", help="list the cases")
-    v.add_argument("--json", action="store_true", help="print one JSON list of results")
+    v.add_argument("--json", action="store_true", help="print one JSON list of results (with --list: of the cases)")
     v.add_argument("--quick", action="store_true", help="the small variants the test suite runs")
     v.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="cpu")
 
@@ -103,6 +111,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; its exit status (see the module docstring; 1 when stdout closed early)."""
+    runtime.quiet_taichi_import()  # Taichi's banner to stderr, whichever module imports taichi first
+    try:
+        try:
+            return _dispatch(argv)
+        finally:
+            sys.stdout.flush()  # a closed pipe shows here, inside the try, not at interpreter exit
+    except BrokenPipeError:
+        # the reader has gone (`| head`): Python's last flush at exit must find somewhere to write
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return EXIT_FAILURE
+
+
+def _dispatch(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     try:
@@ -269,6 +293,11 @@ def cmd_info(args) -> int:
 def cmd_validate(args) -> int:
     from .validation.cli import run_cli
 
+    if args.list and args.json:  # run_cli's --list prints a table
+        from .validation.registry import CASES
+
+        print(json.dumps([{"case": n, "description": c.description} for n, c in CASES.items()], indent=2))
+        return EXIT_OK
     return run_cli(args)
 
 
