@@ -21,6 +21,21 @@ class TimeStepTooSmall(RuntimeError):
     pass
 
 
+class ParticleLeftDomain(RuntimeError):
+    """A particle left the domain of a shot whose `[domain] outside = "stop"`."""
+
+
+def left_domain_failure(frame: int, substep: int, i: int, count: int, state, grid) -> ParticleLeftDomain:
+    x = [float(c) for c in state.position[i]]
+    lo, hi = grid.box()
+    box = " .. ".join("(" + ", ".join(f"{c:.4g}" for c in corner) + ")" for corner in (lo, hi))
+    return ParticleLeftDomain(
+        f"frame {frame}, substep {substep}, particle id {int(state.id[i])}: left the domain at "
+        f"({x[0]:.4g}, {x[1]:.4g}, {x[2]:.4g}), outside {box} (the domain and its margin); {count} "
+        f'particle(s) outside in all; [domain] outside = "remove" removes and counts them instead'
+    )
+
+
 def fastest_particle(state) -> int:
     """Index of the fastest dynamic particle (a non-finite speed counts as the fastest)."""
     v = state.velocity.to_numpy()[: state.n]

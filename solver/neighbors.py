@@ -96,6 +96,34 @@ class NeighborGrid:
         return c
 
     @ti.func
+    def inside(self, x: ti.math.vec3) -> ti.i32:
+        """1 when x lies in the grid's box on every non-periodic axis (outside it, cell_coord
+        would clamp the particle into an edge cell)."""
+        ok = 1
+        for a in ti.static(range(3)):
+            if ti.static(not self.periodic[a]):
+                u = (x[a] - self.origin[a]) / self.cell_size[a]
+                if not (u >= 0.0 and u < self.dims[a]):  # false for NaN too
+                    ok = 0
+        return ok
+
+    @ti.kernel
+    def mark_inside(self, keep: ti.template()):
+        """keep[i] = 1 for the dynamic particles inside the grid's box, 0 for the others."""
+        s = self.state
+        for i in range(s.n_boundary, s.n):
+            keep[i] = self.inside(s.position[i])
+
+    def box(self) -> tuple[list[float], list[float]]:
+        """The grid's box (m): lower and upper corner; periodic axes span their period."""
+        lo = [float(self.origin[a]) for a in range(3)]
+        hi = [
+            lo[a] + (float(self.period[a]) if self.periodic[a] else self.dims[a] * float(self.cell_size[a]))
+            for a in range(3)
+        ]
+        return lo, hi
+
+    @ti.func
     def flat(self, c: ti.math.ivec3) -> ti.i32:
         return (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
 

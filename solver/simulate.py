@@ -23,10 +23,17 @@ from pipeline.shot import LoadedShot
 from . import runtime
 from .assembly import assemble
 from .contract import cache_attributes
-from .diagnosis import SimulationDiverged, TimeStepTooSmall, diagnose, fastest_particle
+from .diagnosis import (
+    ParticleLeftDomain,
+    SimulationDiverged,
+    TimeStepTooSmall,
+    diagnose,
+    fastest_particle,
+    left_domain_failure,
+)
 
 log = logging.getLogger("tallow")
-__all__ = ["Simulation", "SimulationDiverged", "TimeStepTooSmall", "simulate_stage"]
+__all__ = ["ParticleLeftDomain", "Simulation", "SimulationDiverged", "TimeStepTooSmall", "simulate_stage"]
 
 
 class Simulation:
@@ -43,6 +50,7 @@ class Simulation:
         meta = {} if restart is None else restart[1]
         self.time = float(meta.get("time", 0.0))
         self.substeps = int(meta.get("substeps", 0))
+        self.left_domain = int(meta.get("left_domain", 0))  # particles removed outside the domain so far
         # the first substep after a resume takes the limits the uninterrupted run would have taken
         # (measured in its last substep; a fresh prime would measure them one move later)
         self._resume_limits = [tuple(x) for x in meta["next_dt_limits"]] if "next_dt_limits" in meta else None
@@ -119,11 +127,32 @@ class Simulation:
 
     def _check(self, frame: int) -> None:
         stats = self.scheme.last_stats
+        if stats.outside and stats.bad_particle < 0:
+            if self.shot.spec.domain.outside == "stop":
+                raise left_domain_failure(
+                    frame, self.substeps, stats.outside_particle, stats.outside, self.state, self.grid
+                )
+            self._remove_outside(frame)
+            stats = self.scheme.measure()  # the step controller's v_max and a_max without them
         vmax = stats.max_speed
         max_speed = self.shot.spec.solver.max_speed
         if stats.bad_particle >= 0 or vmax > max_speed or not math.isfinite(vmax):
             i = stats.bad_particle if stats.bad_particle >= 0 else fastest_particle(self.state)
             raise diagnose(frame, self.substeps, i, vmax, max_speed, self.state, self.scheme, self.terms)
+
+    def _remove_outside(self, frame: int) -> None:
+        """Drop the dynamic particles outside the grid's box (they would be clamped into its edge
+        cells); survivors keep their order and ids. Counted in the stats and the frame meta."""
+        self.grid.mark_inside(self.state.mask)
+        removed = self.state.compact(self.state.mask)
+        self.left_domain += removed
+        log.warning(
+            "frame %d, substep %d: %d particle(s) left the domain and were removed (%d so far)",
+            frame,
+            self.substeps,
+            removed,
+            self.left_domain,
+        )
 
     # ------------------------------------------------------------ output
     def _stateful(self) -> list:
@@ -147,7 +176,7 @@ class Simulation:
         out: dict = {}
         for p in self._stateful():
             out |= p.stats()
-        return out
+        return out | {"left_domain": self.left_domain}
 
     def frame_arrays(self) -> dict:
         return self.state.to_numpy()
@@ -156,6 +185,8 @@ class Simulation:
         meta = {"time": self.time, "substeps": self.substeps, "arch": self.arch, "sound_speed": self.sound_speed}
         for p in self._stateful():
             meta |= p.restart_meta()
+        if self.left_domain:
+            meta["left_domain"] = self.left_domain
         if self._primed:  # the limits the next substep will take (the scheme notes its own step: first)
             meta["next_dt_limits"] = [[float(d), r] for d, r in self.dt_limits() if math.isfinite(d)]
         meta |= self.scheme.restart_meta()
@@ -220,7 +251,7 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
             writer.write_frame(frame, sim.frame_arrays(), sim.frame_meta())
             if options.progress:
                 options.progress("simulate", k, total, f"substeps {steps}")
-    except (SimulationDiverged, TimeStepTooSmall) as exc:
+    except (SimulationDiverged, TimeStepTooSmall, ParticleLeftDomain) as exc:
         writer.finalize("failed", {"error": str(exc)})
         raise RunFailure(str(exc)) from None
     wall = time.perf_counter() - t0

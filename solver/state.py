@@ -79,6 +79,7 @@ class ParticleState:
         self._n = 0
         self._keep_order = ti.field(ti.i32, self.capacity)
         self._kept = ti.field(ti.i32, ())
+        self.mask = ti.field(ti.i32, self.capacity)  # keep flags for compact() outside the terms' own
         self._scratch: dict = {}
         for name, (dtype, width, _) in {**CORE_FIELDS, **SOLVER_FIELDS}.items():
             setattr(self, name, _make(dtype, width, self.capacity))

@@ -123,6 +123,9 @@ class DomainSpec(Spec):
     walls: Literal["particles", "none"] = "particles"  # boundary particles on the domain faces
     open_top: bool = True
     periodic: tuple[bool, bool, bool] = (False, False, False)  # periodic axes have no walls
+    # a dynamic particle that leaves the domain (past the neighbour grid's margin of two kernel
+    # supports beyond each non-periodic face): removed and counted, or the run stops with a diagnosis
+    outside: Literal["remove", "stop"] = "remove"
 
     @model_validator(mode="after")
     def _ordered(self) -> DomainSpec:

@@ -21,6 +21,8 @@ class StepStats(NamedTuple):
     max_speed: float  # m/s over dynamic particles
     max_accel: float  # m/s²
     bad_particle: int  # index of a particle with a non-finite or huge value, -1 when none
+    outside: int = 0  # dynamic particles outside the neighbour grid's box
+    outside_particle: int = -1  # the highest index among them
 
 
 @ti.func
@@ -87,6 +89,7 @@ class SchemeBase(Part):
         ctx.grid.attach(self.density_sum)
         self.gravity = ti.math.vec3(*ctx.gravity)
         self._v2, self._a2, self._bad = ti.field(ti.f32, ()), ti.field(ti.f32, ()), ti.field(ti.i32, ())
+        self._outside, self._outside_particle = ti.field(ti.i32, ()), ti.field(ti.i32, ())
         self.last_stats = StepStats(0.0, 0.0, -1)
 
     @classmethod
@@ -143,10 +146,12 @@ class SchemeBase(Part):
 
     @ti.kernel
     def _measure(self) -> ti.math.vec4:
-        s = self.ctx.state
+        s, g = self.ctx.state, self.ctx.grid
         self._v2[None] = 0.0
         self._a2[None] = 0.0
         self._bad[None] = -1
+        self._outside[None] = 0
+        self._outside_particle[None] = -1
         for i in range(s.n_boundary, s.n):  # 0-D targets: Taichi reduces these per thread, no contention
             v2 = s.velocity[i].norm_sqr()
             a2 = s.accel[i].norm_sqr()
@@ -165,13 +170,25 @@ class SchemeBase(Part):
             )
             if bad:
                 ti.atomic_max(self._bad[None], i)
-        return ti.math.vec4(self._v2[None], self._a2[None], 0.0, ti.cast(self._bad[None], ti.f32))
+            elif not g.inside(s.position[i]):
+                ti.atomic_add(self._outside[None], 1)
+                ti.atomic_max(self._outside_particle[None], i)
+        return ti.math.vec4(
+            self._v2[None], self._a2[None], ti.cast(self._outside[None], ti.f32), ti.cast(self._bad[None], ti.f32)
+        )
 
     def measure(self) -> StepStats:
-        """max |v|, max |a| and a non-finite particle (or -1), for dt and for diagnosis; kept as
-        `last_stats` (one kernel and one transfer per substep)."""
-        v2, a2, _, bad = self._measure()
-        self.last_stats = StepStats(math.sqrt(max(float(v2), 0.0)), math.sqrt(max(float(a2), 0.0)), int(bad))
+        """max |v|, max |a|, a non-finite particle (or -1) and the particles outside the grid's box,
+        for dt and for diagnosis; kept as `last_stats` (one kernel and one transfer per substep)."""
+        v2, a2, outside, bad = self._measure()
+        outside = int(outside)
+        self.last_stats = StepStats(
+            math.sqrt(max(float(v2), 0.0)),
+            math.sqrt(max(float(a2), 0.0)),
+            int(bad),
+            outside,
+            int(self._outside_particle[None]) if outside else -1,
+        )
         return self.last_stats
 
     def max_speed(self) -> float:
