@@ -14,7 +14,9 @@ What it adds to `load_shot`, which sees the spec only:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from .shot import LoadedShot, ShotError, ShotProblem, budget
 from .shot.load import placement_problems
@@ -41,6 +43,7 @@ def preflight(shot: LoadedShot) -> Preflight:
     if problems:  # nothing is sampled for a shot that is out of its domain or too large
         raise ShotError(problems)
     problems += _seeding_problems(shot, meshes)
+    problems += _motion_problems(path, spec, shot.materials)
     if problems:
         raise ShotError(problems)
     return Preflight(est, meshes)
@@ -153,3 +156,43 @@ def _size(shape, mesh) -> str:
 
     lo, hi = seeding.bounds(shape, mesh)
     return "bounds " + " x ".join(f"{float(h - l):.3g}" for l, h in zip(lo, hi)) + " m"
+
+
+# ---------------------------------------------------------------- motion
+def _motion_problems(path: Path, spec, materials: dict) -> list[ShotProblem]:
+    """What the first substep would refuse: a runaway start, a WCSPH sound speed it cannot derive."""
+    problems: list[ShotProblem] = []
+    sol = spec.solver
+    for i, obj in enumerate(spec.objects):
+        speed = math.sqrt(sum(v * v for v in obj.velocity))
+        if speed > sol.max_speed:  # the first substep would stop the run as a runaway
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"objects[{i}].velocity",
+                    f"a speed at most solver.max_speed ({sol.max_speed:g} m/s)",
+                    f"{speed:g} m/s",
+                )
+            )
+    # solver/schemes/wcsph.py: without a sound speed it is 10 x the fastest speed the shot can reach,
+    # sqrt(2 g H) of its liquid (every object's when it may melt) or its fastest initial speed
+    if sol.scheme != "wcsph" or sol.wcsph.sound_speed is not None:
+        return problems
+    melt = spec.terms.phase_change is not None
+    liquid = any(
+        melt
+        or o.phase == "liquid"
+        or (o.phase == "auto" and o.name in materials and o.temperature_c >= materials[o.name].melting_point_c)
+        for o in spec.objects
+    )
+    gravity = any(g != 0 for g in sol.gravity)
+    moving = any(v != 0 for o in spec.objects for v in o.velocity)
+    if not moving and not (gravity and liquid):
+        problems.append(
+            ShotProblem(
+                path,
+                "solver.wcsph.sound_speed",
+                "a sound speed in m/s (no gravity on a liquid and no initial speed to derive it from)",
+            )
+        )
+    return problems

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.shot import LoadedShot, ShotError, ShotProblem
+from pipeline.shot import LoadedShot
 
 from . import runtime
 from .layout import Layout, build_layout, solid_normals
@@ -74,18 +74,7 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
 
     dmin, dmax = np.asarray(spec.domain.min), np.asarray(spec.domain.max)
     periodic = np.asarray(spec.domain.periodic)
-    short = [a for a in range(3) if periodic[a] and dmax[a] - dmin[a] < 2.5 * layout.max_h]
-    if short:  # the cell stencil would visit one cell twice
-        raise ShotError(
-            [
-                ShotProblem(
-                    shot.path,
-                    "domain.periodic",
-                    f"periodic axes at least 2.5 kernel supports long ({2.5 * layout.max_h:g} m)",
-                    f"axis {'xyz'[short[0]]} is {dmax[short[0]] - dmin[short[0]]:g} m",
-                )
-            ]
-        )
+    # short periodic axes (the cell stencil would visit one cell twice) are refused by load_shot
     pad = np.where(periodic, 0.0, 2 * layout.max_h + layout.min_spacing)
     roles = set().union(*(cls.roles for cls in term_classes))
     h = arrays["h"]

@@ -77,7 +77,6 @@ def load_shot(path: str | Path) -> LoadedShot:
     assets = _assets(path, spec, problems)
     problems += placement_problems(path, spec)
     _check_terms(path, spec, problems)
-    _check_motion(path, spec, materials, problems)
     if not problems:  # meshes count as empty here; the preflight counts them (pipeline/preflight.py)
         problems += budget.problems(path, spec, budget.estimate(spec))
     if problems:
@@ -242,42 +241,6 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
                 )
             )
             break
-
-
-def _check_motion(path: Path, spec: Shot, materials: dict[str, Material], problems: list[ShotProblem]) -> None:
-    sol = spec.solver
-    for i, obj in enumerate(spec.objects):
-        speed = math.sqrt(sum(v * v for v in obj.velocity))
-        if speed > sol.max_speed:  # the first substep would stop the run as a runaway
-            problems.append(
-                ShotProblem(
-                    path,
-                    f"objects[{i}].velocity",
-                    f"a speed at most solver.max_speed ({sol.max_speed:g} m/s)",
-                    f"{speed:g} m/s",
-                )
-            )
-    # solver/schemes/wcsph.py: without a sound speed it is 10 x the fastest speed the shot can reach,
-    # sqrt(2 g H) of its liquid (every object's when it may melt) or its fastest initial speed
-    if sol.scheme != "wcsph" or sol.wcsph.sound_speed is not None:
-        return
-    melt = spec.terms.phase_change is not None
-    liquid = any(
-        melt
-        or o.phase == "liquid"
-        or (o.phase == "auto" and o.name in materials and o.temperature_c >= materials[o.name].melting_point_c)
-        for o in spec.objects
-    )
-    gravity = any(g != 0 for g in sol.gravity)
-    moving = any(v != 0 for o in spec.objects for v in o.velocity)
-    if not moving and not (gravity and liquid):
-        problems.append(
-            ShotProblem(
-                path,
-                "solver.wcsph.sound_speed",
-                "a sound speed in m/s (no gravity on a liquid and no initial speed to derive it from)",
-            )
-        )
 
 
 def _hash(spec: Shot, assets: dict[str, Path]) -> str:

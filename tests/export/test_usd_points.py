@@ -153,7 +153,7 @@ def test_frame_subset_and_reexport(cache, tmp_path):
 
 def test_missing_frames_and_unknown_primvars_are_refused(cache, tmp_path):
     reader, _ = cache
-    with pytest.raises(CacheError, match="lacks"):
+    with pytest.raises(CacheError, match=r"frame 1005: not in the cache"):
         export_usd(reader, tmp_path, UsdSpec(), frame_range=(1003, 1006))
     with pytest.raises(PrimvarError, match="'viscosity' is not a cache attribute"):
         export_usd(reader, tmp_path, UsdSpec(primvars=("temperature", "viscosity")))

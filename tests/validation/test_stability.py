@@ -71,7 +71,7 @@ def test_quadratic_gradient_weights_exact_for_quadratic_fields():
     from scipy.spatial import cKDTree
 
     from solver.seeding import lattice
-    from solver.terms.elasticity.term import MAX_REST_NEIGHBOURS, quadratic_gradient_weights
+    from solver.terms.elasticity import MAX_REST_NEIGHBOURS, quadratic_gradient_weights
 
     s = 0.01
     x = lattice((0, 0, 0), (0.04, 0.06, 0.03), s)  # a small box: corners, edges, faces, inside
