@@ -4,6 +4,7 @@ and its seeded layout, and the services the parts request (`require`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 
 @dataclass
@@ -33,12 +34,12 @@ class Context:
     def max_h(self) -> float:
         return self.layout.max_h
 
-    @property
+    @cached_property
     def objects(self) -> tuple:
         """Per object index: {"name", "kind", "material"} (the manifest's objects)."""
         return tuple(self.layout.objects)
 
-    @property
+    @cached_property
     def materials(self) -> tuple:
         """Per object index: the resolved Material, None for colliders and walls."""
         return tuple(self.shot.materials.get(o["name"]) if o["kind"] == "object" else None for o in self.layout.objects)
