@@ -66,7 +66,10 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     for cls in [*term_classes, *services, scheme_cls]:
         fields.update(cls.fields)
     cached = {a.name: a.dtype for cls in declaring for a in cls.attributes}
-    state = ParticleState(len(arrays["id"]), fields, cached)
+    # room for what the parts may add (splitting), from the seeded count: a resumed run gets the same
+    seeded = len(layout.arrays["id"]) - layout.n_boundary
+    room = max([seeded, *(cls.max_dynamic(getattr(spec.terms, name), seeded) for name, cls in selected)])
+    state = ParticleState(n_boundary + max(room, len(arrays["id"]) - n_boundary), fields, cached)
     if not arrays["normal"].any():
         period = [float(b - a) if p else 0.0 for a, b, p in zip(spec.domain.min, spec.domain.max, spec.domain.periodic)]
         arrays = dict(arrays, normal=solid_normals(arrays, layout.max_h, period))
@@ -88,14 +91,16 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
         uniform_h=bool(np.all(h == np.float32(layout.max_h))) and Role.CHANGES_H not in roles,
         kernel_values=Role.READS_KERNEL_VALUES in roles,
     )
+    mixed = Role.CHANGES_H in roles
     ctx = Context(
         state=state,
         grid=grid,
-        kernels=KernelSet(sol.kernel),
+        kernels=KernelSet(sol.kernel, mixed=mixed),
         shot=shot,
         layout=layout,
         selected=tuple(name for name, _ in selected),
         services_allowed=tuple(services),
+        mixed_sizes=mixed,
     )
     terms = [cls(getattr(spec.terms, name), ctx) for name, cls in selected]
     for svc in services:  # a service no term touched yet (the scheme's) is built now, in declared order
@@ -105,6 +110,7 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     scheme = scheme_cls(
         getattr(sol, sol.scheme), ctx, parts, sound_speed=sound_speed, cfl=sol.cfl, force_factor=sol.force_factor
     )
+    ctx.scheme = scheme
     for part in [*(ctx.services[svc] for svc in services), *terms, scheme]:
         if restart is None:
             part.begin_run()

@@ -17,6 +17,9 @@ class Context:
     selected: tuple  # names of the selected terms, in hook order
     services_allowed: tuple = ()  # the service classes whose fields the state holds
     services: dict = field(default_factory=dict)  # class -> instance, in the order first required
+    mixed_sizes: bool = False  # particles of several kernel sizes (a part changes h: splitting)
+    spacing_scale: float = 1.0  # the finest particle's spacing over the layout's (splitting sets it)
+    scheme: object = None  # the pressure scheme, set once it is built (parts that read its pressure)
 
     @property
     def solver(self):
@@ -28,7 +31,8 @@ class Context:
 
     @property
     def min_spacing(self) -> float:
-        return self.layout.min_spacing
+        """The finest particle spacing now (m): the step limits' length scale."""
+        return self.layout.min_spacing * self.spacing_scale
 
     @property
     def max_h(self) -> float:

@@ -21,6 +21,10 @@ class TimeStepTooSmall(RuntimeError):
     pass
 
 
+class CapacityExceeded(RuntimeError):
+    """A part would add more particles than the run reserved room for (Part.max_dynamic)."""
+
+
 class ParticleLeftDomain(RuntimeError):
     """A particle left the domain of a shot whose `[domain] outside = "stop"`."""
 

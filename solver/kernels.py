@@ -8,7 +8,10 @@ Cubic spline (Monaghan 1992), q = r / h, σ = 8 / (π h³):
     W = σ (6 (q³ − q²) + 1) for q ≤ ½,  σ 2 (1 − q)³ for ½ < q ≤ 1,
     ∇W = W'(r) r̂,  ∇²W = W''(r) + 2 W'(r) / r.
 
-A `KernelSet` picks one family at compile time (ti.static), so the other compiles nothing.
+A `KernelSet` picks one family at compile time (ti.static), so the other compiles nothing. With
+`mixed` sizes (splitting: particles of several kernel sizes, seed eqs. 26-29) the density and
+colour-field sums take W and ∇W symmetrised over the pair's two sizes, as eqs. 28-29 take ∇W and
+∇²W (Adams et al. 2007); without, they take particle i's size and compile no second evaluation.
 """
 
 import math
@@ -82,10 +85,11 @@ def cubic_laplacian(r: ti.f32, h: ti.f32) -> ti.f32:
 class KernelSet:
     """The kernels a scheme uses: `w` (density), `grad` (pressure), `laplacian` (viscosity)."""
 
-    def __init__(self, family: str):
+    def __init__(self, family: str, mixed: bool = False):
         if family not in ("mcg03", "cubic"):
             raise ValueError(f"unknown kernel family {family!r}")
         self.family = family
+        self.mixed = bool(mixed)
 
     @ti.func
     def w(self, r: ti.f32, h: ti.f32) -> ti.f32:
@@ -120,6 +124,24 @@ class KernelSet:
         g = self.grad(rij, r, hi)
         if hj != hi:
             g = 0.5 * (g + self.grad(rij, r, hj))
+        return g
+
+    # the pair kernels of the density and colour-field sums: W(h_i), or with mixed sizes ½ (W(h_i) + W(h_j))
+    @ti.func
+    def w_pair(self, r: ti.f32, hi: ti.f32, hj: ti.f32) -> ti.f32:
+        w = self.w(r, hi)
+        if ti.static(self.mixed):
+            if hj != hi:
+                w = 0.5 * (w + self.w(r, hj))
+        return w
+
+    @ti.func
+    def grad_pair(self, rij: ti.math.vec3, r: ti.f32, hi: ti.f32, hj: ti.f32) -> ti.math.vec3:
+        g = ti.math.vec3(0.0)
+        if ti.static(self.mixed):
+            g = self.grad_sym(rij, r, hi, hj)
+        else:
+            g = self.grad(rij, r, hi)
         return g
 
     @ti.func

@@ -23,6 +23,7 @@ class Layout:
     n_boundary: int
     objects: list  # manifest objects: [{"name", "kind", "material"}]
     rest_density: list  # per object index
+    base_size: list  # per object index: (mass, h, radius) of an unsplit particle (split level 0)
     min_spacing: float
     max_h: float
 
@@ -32,7 +33,9 @@ def build_layout(shot: LoadedShot) -> Layout:
 
     spec = shot.spec
     sol = spec.solver
-    objects, rest = [], []
+    objects, rest, base = [], [], []
+    # an object seeded pre-split (`split_level` l) has the spacing, mass and kernel size of level l
+    ratio = (spec.terms.splitting.children + 1) if spec.terms.splitting is not None else 1
     dyn: list[dict] = []
     min_spacing = min(o.spacing for o in spec.objects)
     max_h = sol.support_factor * max(o.spacing for o in spec.objects)
@@ -44,7 +47,9 @@ def build_layout(shot: LoadedShot) -> Layout:
 
     for i, obj in enumerate(spec.objects):
         mat = shot.materials[obj.name]
-        s = obj.spacing
+        level = obj.split_level
+        shrink = float(ratio) ** (-level / 3.0)  # eq. 27: h_l = h / (s + 1)^(l/3), the spacing alike
+        s = obj.spacing * shrink
         pts = seeding.sample_solid(obj.shape, s, meshes.get(("objects", i)), anchor=spec.domain.min)
         for c, col in enumerate(spec.colliders):  # no object particle inside a collider
             if len(pts):
@@ -57,8 +62,9 @@ def build_layout(shot: LoadedShot) -> Layout:
                     )
                 ]
             )
-        h = sol.support_factor * s
-        mass = mat.density / seeding.lattice_density_sum(sol.kernel, s, h)
+        h0 = sol.support_factor * obj.spacing
+        mass0 = mat.density / seeding.lattice_density_sum(sol.kernel, obj.spacing, h0)
+        h, mass = h0 * shrink, mass0 / float(ratio) ** level  # eqs. 26-27
         liquid = obj.phase == "liquid" or (obj.phase == "auto" and obj.temperature_c >= mat.melting_point_c)
         depth = np.maximum(-seeding.signed_distance(obj.shape, pts, meshes.get(("objects", i))), 0.0)
         dyn.append(
@@ -70,12 +76,14 @@ def build_layout(shot: LoadedShot) -> Layout:
                 radius=s / 2,
                 temperature=obj.temperature_c + ZERO_CELSIUS,
                 phase=1 if liquid else 0,
+                split_level=level,
                 object=len(objects),
                 depth=0.0 if liquid else depth,
             )
         )
         objects.append({"name": obj.name, "kind": "object", "material": mat.name})
         rest.append(mat.density)
+        base.append((mass0, h0, obj.spacing / 2))
 
     ref = spec.objects[0]
     ref_density = shot.materials[ref.name].density
@@ -98,6 +106,7 @@ def build_layout(shot: LoadedShot) -> Layout:
         )
         objects.append({"name": col.name, "kind": "collider", "material": ""})
         rest.append(ref_density)
+        base.append((ref_density * s**3, sol.support_factor * s, s / 2))
     if spec.domain.walls == "particles":
         pts = seeding.sample_walls(
             spec.domain.min, spec.domain.max, min_spacing, max_h, spec.domain.open_top, spec.domain.periodic
@@ -115,6 +124,7 @@ def build_layout(shot: LoadedShot) -> Layout:
         )
         objects.append({"name": "domain_walls", "kind": "collider", "material": ""})
         rest.append(ref_density)
+        base.append((ref_density * min_spacing**3, sol.support_factor * min_spacing, min_spacing / 2))
 
     def stack(groups, phase_of, mass_of):
         n = sum(len(g["position"]) for g in groups)
@@ -131,6 +141,7 @@ def build_layout(shot: LoadedShot) -> Layout:
             out["density"][sl] = rest[g["object"]]
             out["temperature"][sl] = g["temperature"]
             out["phase"][sl] = phase_of(g)
+            out["split_level"][sl] = g.get("split_level", 0)
             out["object"][sl] = g["object"]
             out["depth"][sl] = g.get("depth", 0.0)
             k += m
@@ -145,7 +156,13 @@ def build_layout(shot: LoadedShot) -> Layout:
         np.int64
     )
     return Layout(
-        arrays=arrays, n_boundary=nb, objects=objects, rest_density=rest, min_spacing=min_spacing, max_h=max_h
+        arrays=arrays,
+        n_boundary=nb,
+        objects=objects,
+        rest_density=rest,
+        base_size=base,
+        min_spacing=min_spacing,
+        max_h=max_h,
     )
 
 

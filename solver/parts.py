@@ -22,6 +22,7 @@ that is not there compiles nothing):
     end_substep(dt)                           python, after the position update
     dt_limit() -> (seconds, reason)           python, the largest stable step it allows
 
+Capacity: `max_dynamic(params, dynamic)`, the most dynamic particles the part may make (classmethod).
 Restart: `begin_run()` on a fresh run, `restore(meta)` on a resume, `restart_meta()` what the frame
 carries for it, `stats()` what the run reports.
 """
@@ -83,6 +84,12 @@ class Part:
 
     def dt_limit(self) -> tuple[float, str]:
         return float("inf"), self.name
+
+    @classmethod
+    def max_dynamic(cls, params, dynamic: int) -> int:
+        """The most dynamic particles a run of `dynamic` seeded ones may hold with this part (the
+        state reserves the room up front: Taichi fields do not grow)."""
+        return dynamic
 
     # ------------------------------------------------------------ restart and reporting
     def begin_run(self) -> None:

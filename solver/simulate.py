@@ -24,6 +24,7 @@ from . import runtime
 from .assembly import assemble
 from .contract import cache_attributes
 from .diagnosis import (
+    CapacityExceeded,
     ParticleLeftDomain,
     SimulationDiverged,
     TimeStepTooSmall,
@@ -33,7 +34,14 @@ from .diagnosis import (
 )
 
 log = logging.getLogger("tallow")
-__all__ = ["ParticleLeftDomain", "Simulation", "SimulationDiverged", "TimeStepTooSmall", "simulate_stage"]
+__all__ = [
+    "CapacityExceeded",
+    "ParticleLeftDomain",
+    "Simulation",
+    "SimulationDiverged",
+    "TimeStepTooSmall",
+    "simulate_stage",
+]
 
 
 class Simulation:
@@ -117,7 +125,10 @@ class Simulation:
             if self.reorder_every and self.substeps % self.reorder_every == 0:
                 self.grid.reorder(self.persistent_fields())
                 self.state.choose_loop_order(self._threads)
-            self.scheme.substep(dt)
+            try:
+                self.scheme.substep(dt)
+            except CapacityExceeded as exc:
+                raise CapacityExceeded(f"frame {frame}, substep {self.substeps + 1}: {exc}") from None
             self.substeps += 1
             count += 1
             self.time = self.time + dt if steps > 1 else t_end
@@ -271,7 +282,7 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
             writer.write_frame(frame, sim.frame_arrays(), sim.frame_meta())
             if options.progress:
                 options.progress("simulate", k, total, f"substeps {steps}")
-    except (SimulationDiverged, TimeStepTooSmall, ParticleLeftDomain) as exc:
+    except (SimulationDiverged, TimeStepTooSmall, ParticleLeftDomain, CapacityExceeded) as exc:
         writer.finalize("failed", {"error": str(exc)})
         raise RunFailure(str(exc)) from None
     wall = time.perf_counter() - t0

@@ -227,6 +227,15 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
                         path, f"terms.elasticity.objects[{k}]", f"the name of an object, one of {names}", repr(name)
                     )
                 )
+    splitting = spec.terms.splitting
+    for k, obj in enumerate(spec.objects):
+        if obj.split_level and (splitting is None or obj.split_level > splitting.max_level):
+            limit = (
+                "0 (no [terms.splitting])"
+                if splitting is None
+                else f"at most terms.splitting.max_level = {splitting.max_level}"
+            )
+            problems.append(ShotProblem(path, f"objects[{k}].split_level", limit, str(obj.split_level)))
     # solver/assembly.py: the neighbour grid's cell stencil would visit one cell twice
     _, max_h = budget.spacings(spec)
     d = spec.domain

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import flow, heat, stability
+from . import flow, heat, splitting, stability
 from .common import CaseResult
 
 
@@ -47,4 +47,7 @@ CASES: dict[str, Case] = {
     "poiseuille_implicit": Case(stability.poiseuille_implicit, quick=True),
     "cantilever": Case(stability.cantilever, quick=True),
     "viscosity_sweep": Case(stability.viscosity_sweep, quick=True),
+    # adaptive splitting
+    "split_mass": Case(splitting.split_mass, quick=True),
+    "hydrostatic_band": Case(splitting.hydrostatic_band, quick=True),
 }

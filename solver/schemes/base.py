@@ -34,13 +34,15 @@ def not_finite(x: ti.f32) -> ti.i32:
 
 @ti.data_oriented
 class DensitySum:
-    """ρ_i = m_i W(0, h_i) + Σ_j m_j W(r_ij, h_i) + the density terms (eq. 2; a solid neighbour is a
+    """ρ_i = m_i W(0, h_i) + Σ_j m_j W_ij + the density terms (W_ij = W(r_ij, h_i), with mixed sizes
+    ½ (W(h_i) + W(h_j))) (eq. 2; a solid neighbour is a
     ghost with the liquid particle's mass, Schechter & Bridson 2012). A visitor of the neighbour build (begin, pair,
     end), so the sum is taken while each list is found; it also keeps W_ij per list entry when the
     grid holds kernel values (XSPH reads them: the positions do not move before it)."""
 
     def __init__(self, ctx, density_terms: list):
         self.ctx = ctx
+        self.tables = ctx.require(ObjectTables)
         self.density_terms = density_terms
 
     @ti.func
@@ -51,12 +53,12 @@ class DensitySum:
     @ti.func
     def pair(self, i: ti.i32, j: ti.i32, slot: ti.i32, rij: ti.math.vec3, hi: ti.f32, acc: ti.f32) -> ti.f32:
         s, g = self.ctx.state, self.ctx.grid
-        w = self.ctx.kernels.w(rij.norm(), hi)
+        w = self.ctx.kernels.w_pair(rij.norm(), hi, s.h[j])
         if ti.static(g.has_kernel_values):
             g.kernel_value[slot] = w
         mj = s.mass[j]
         if s.phase[j] != LIQUID:
-            mj = s.mass[i]  # solid ghosts carry the liquid particle's mass
+            mj = self.tables.ghost_mass(i)  # solid ghosts carry the liquid particle's mass
         return acc + mj * w
 
     @ti.func

@@ -123,7 +123,7 @@ class Dfsph(SchemeBase):
         if s.phase[j] == LIQUID:
             v = s.mass[j] / t.rest_density[s.object[j]]
         else:
-            v = s.mass[i] / t.rest_density[s.object[i]]
+            v = t.ghost_mass(i) / t.rest_density[s.object[i]]
         return v
 
     @ti.func

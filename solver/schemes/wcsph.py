@@ -91,7 +91,7 @@ class Wcsph(SchemeBase):
         pi, rhoi = s.pressure[i], s.density[i]
         pj, rhoj, mj = s.pressure[j], s.density[j], s.mass[j]
         if s.phase[j] != LIQUID:
-            mj = s.mass[i]
+            mj = self.tables.ghost_mass(i)
             if ti.static(not self.has_ghost):
                 pj, rhoj = pi, rhoi
         return -(1.0 / rhoi) * (mj / rhoj) * (pi + pj) * grad

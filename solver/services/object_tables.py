@@ -1,5 +1,6 @@
 """Per-object material constants on the device, looked up by a particle's `object` index: rest
-density (every scheme) and the viscosity table μ(T) (the viscosity term, seed fig. 11)."""
+density (every scheme), the viscosity table μ(T) (the viscosity term, seed fig. 11) and the mass
+of an unsplit particle (the ghost mass of a solid neighbour once particles are split)."""
 
 import numpy as np
 import taichi as ti
@@ -30,6 +31,10 @@ class ObjectTables(Service):
         self.visc_t = ti.field(ti.f32, (k, MAX_TABLE_ROWS))
         self.visc_log_mu = ti.field(ti.f32, (k, MAX_TABLE_ROWS))
         self.rest_density.from_numpy(np.asarray(rest_density, np.float32))
+        self.mixed = bool(ctx.mixed_sizes)
+        self.base_mass = ti.field(ti.f32, k if self.mixed else 1)
+        if self.mixed:
+            self.base_mass.from_numpy(np.asarray([m for m, _, _ in ctx.layout.base_size], np.float32))
         rows = np.zeros(k, np.int32)
         t = np.zeros((k, MAX_TABLE_ROWS), np.float32)
         lm = np.zeros((k, MAX_TABLE_ROWS), np.float32)
@@ -42,6 +47,17 @@ class ObjectTables(Service):
         self.visc_rows.from_numpy(rows)
         self.visc_t.from_numpy(t)
         self.visc_log_mu.from_numpy(lm)
+
+    @ti.func
+    def ghost_mass(self, i: ti.i32) -> ti.f32:
+        """The mass a solid neighbour carries in liquid particle i's sums (Schechter & Bridson 2012:
+        the ghost takes the liquid's mass). A split particle's ghost stays the unsplit particle's
+        mass: the solid's sample spacing, hence the volume each solid particle stands for, does not
+        shrink with the liquid particle (m_i would make a wall 3^l times too light at level l)."""
+        m = self.ctx.state.mass[i]
+        if ti.static(self.mixed):
+            m = self.base_mass[self.ctx.state.object[i]]
+        return m
 
     @ti.func
     def viscosity(self, obj: ti.i32, temperature: ti.f32) -> ti.f32:

@@ -67,8 +67,8 @@ class SurfaceField(Service):
                 rij = g.offset(s.position[i], s.position[j])
                 r = rij.norm()
                 vj = s.mass[j] / s.density[j]
-                c += vj * k.w(r, hi)
-                grad += vj * k.grad(rij, r, hi)
+                c += vj * k.w_pair(r, hi, s.h[j])
+                grad += vj * k.grad_pair(rij, r, hi, s.h[j])
             s.colour[i] = c
             area = 0.0
             if c < self.threshold:

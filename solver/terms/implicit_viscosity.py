@@ -76,7 +76,7 @@ class ImplicitViscosity(ExplicitViscosity):
         solid = s.phase[j] != LIQUID
         mu_i = s.mu[i]
         mu_j = mu_i
-        m_j, rho_j = s.mass[i], s.density[i]
+        m_j, rho_j = self.tables.ghost_mass(i), s.density[i]
         if not solid:
             mu_j, m_j, rho_j = s.mu[j], s.mass[j], s.density[j]
         h = 0.5 * (s.h[i] + s.h[j])

@@ -75,6 +75,12 @@ class ExplicitViscosity(Term):
 
     @ti.func
     def accel_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32, grad: ti.math.vec3) -> ti.math.vec3:
+        return self.viscous_accel(i, j, rij, r, grad)
+
+    @ti.func
+    def viscous_accel(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32, grad: ti.math.vec3) -> ti.math.vec3:
+        """The explicit viscous acceleration of liquid i from neighbour j (the force pass's, and what
+        the splitting criterion counts as internal force, whichever method integrates it)."""
         s, k = self.ctx.state, self.ctx.kernels
         mu_i = s.mu[i]
         mu_j = mu_i
@@ -84,7 +90,7 @@ class ExplicitViscosity(Term):
         rho_j = s.density[j]
         m_j = s.mass[j]
         if s.phase[j] != LIQUID:  # ghost solids carry the liquid particle's mass and density
-            m_j = s.mass[i]
+            m_j = self.tables.ghost_mass(i)
             rho_j = rho_i
         vij = s.velocity[i] - self.neighbour_velocity(j)
         if ti.static(not self.has_ghost):

@@ -12,6 +12,7 @@ import taichi as ti
 from pipeline.shot.terms.xsph import XsphParams
 
 from ..parts import Phase, Role
+from ..services.object_tables import ObjectTables
 from ..state import LIQUID
 from .base import Term
 
@@ -23,9 +24,11 @@ class Xsph(Term):
     phase = Phase.SMOOTHING
     roles = frozenset({Role.READS_KERNEL_VALUES})
     fields = {"xsph_velocity": (ti.f32, 3)}
+    services = (ObjectTables,)
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
+        self.tables = ctx.require(ObjectTables)
         ghost_velocity = ctx.ghost_velocity
         self.epsilon = float(params.epsilon)
         self.ghost_velocity = ghost_velocity
@@ -45,7 +48,7 @@ class Xsph(Term):
                     if s.phase[j] == LIQUID:
                         dv += s.mass[j] / s.density[j] * (s.velocity[j] - vi) * w
                     elif ti.static(self.has_ghost):
-                        dv += s.mass[i] / s.density[i] * (self.ghost_velocity[j] - vi) * w
+                        dv += self.tables.ghost_mass(i) / s.density[i] * (self.ghost_velocity[j] - vi) * w
             s.xsph_velocity[i] = vi + self.epsilon * dv
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:

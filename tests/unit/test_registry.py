@@ -40,8 +40,19 @@ def test_hook_order_follows_the_declared_phases():
     from solver.terms.registry import selected_classes
 
     order = [n for n, _ in selected_classes(reversed(list(TERMS)))]
-    # heat first (seed fig. 10), solids move before the ghost boundary is read, XSPH last (seed fig. 9)
-    assert order == ["radiation", "emission", "conduction", "phase_change", "elasticity", "ghost", "viscosity", "xsph"]
+    # heat first (seed fig. 10), solids move before the ghost boundary is read, XSPH after the forces
+    # (seed fig. 9), splitting last (on the moved particles)
+    assert order == [
+        "radiation",
+        "emission",
+        "conduction",
+        "phase_change",
+        "elasticity",
+        "ghost",
+        "viscosity",
+        "xsph",
+        "splitting",
+    ]
 
 
 def test_no_terms_allocate_nothing(sim_with):

@@ -19,6 +19,7 @@ from .emission import EmissionParams
 from .ghost import GhostParams
 from .phase_change import PhaseChangeParams
 from .radiation import RadiationParams
+from .splitting import SplittingParams
 from .viscosity import ViscosityParams
 from .xsph import XsphParams
 
@@ -37,4 +38,5 @@ TERMS: dict[str, TermEntry] = {
     "ghost": TermEntry(GhostParams, "ghost:GhostSph"),  # seed section 3.2.2, Schechter & Bridson 2012
     "viscosity": TermEntry(ViscosityParams, "viscosity:Viscosity"),  # seed eqs. 9/29; Weiler et al. 2018
     "xsph": TermEntry(XsphParams, "xsph:Xsph"),  # seed eq. 14
+    "splitting": TermEntry(SplittingParams, "splitting:AdaptiveSplitting"),  # seed section 3.4, eqs. 26-29
 }
