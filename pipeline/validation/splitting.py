@@ -47,6 +47,8 @@ max = [0.1, 0.6, 0.1]
         + part("band", lo, hi, level)
         + part("above", hi, COLUMN_HEIGHT, 0)
         + """
+[solver]
+max_neighbors = 192  # an unsplit particle at the band sees its half-space of level-1 ones, 3x as dense
 [terms.viscosity]
 [terms.xsph]
 epsilon = 0.5

@@ -11,7 +11,7 @@ explicit form whichever method integrates it), as accelerations:
                                                      plate is no thread)
     a_int = Σ_{j liquid} (a^p_ij + a^μ_ij)           the liquid's pressure and viscosity
     split when ‖a_ext‖ > force_ratio ‖a_int‖ and a_ext · a_int < −opposition ‖a_ext‖ ‖a_int‖,
-    and ‖a_int‖ ≥ internal_floor ‖a_ext‖, Σ_{j liquid} (m_j / ρ0) W_ij ≤ max_fill and a gap behind i of
+    and ‖a_int‖ ≥ internal_floor ‖a_ext‖, Σ_j (m_j / ρ0) W_ij ≤ max_fill and a gap behind i of
     at least min_gap spacings (the seed's two conditions, and three of ours: the floor keeps a
     falling drop, whose internal force is noise about zero, from splitting on the sign of that
     noise; the fill and the gap keep splitting to thin, stretched liquid, threads and edges, where
@@ -143,7 +143,7 @@ class AdaptiveSplitting(Term):
                     ext = self.gravity
                     inner = ti.math.vec3(0.0)
                     xi, hi = s.position[i], s.h[i]
-                    fill = s.mass[i] * k.w(0.0, hi)  # Σ_j m_j W_ij over liquid, over ρ0 below
+                    fill = s.mass[i] * k.w(0.0, hi)  # Σ_j m_j W_ij over liquid and ghost solids, over ρ0 below
                     back = -vi / ti.max(speed, STILL)
                     gap = s.h[i]
                     for p in range(g.first[i], g.end(i)):
@@ -159,8 +159,10 @@ class AdaptiveSplitting(Term):
                                 inner += t.viscous_accel(i, j, rij, r, grad)
                             if -rij.dot(back) > BEHIND_COS * r:
                                 gap = ti.min(gap, r)
-                        elif a.dot(rij) < 0.0:  # towards the solid: cohesion (a push off it is contact)
-                            ext += a
+                        else:
+                            fill += self.tables.ghost_mass(i) * k.w_pair(r, hi, s.h[j])
+                            if a.dot(rij) < 0.0:  # towards the solid: cohesion (a push off it is contact)
+                                ext += a
                     ne, ni = ext.norm(), inner.norm()
                     fill /= self.tables.rest_density[s.object[i]]
                     holds = ni >= self.internal_floor * ne  # the liquid holds on to i at all

@@ -198,3 +198,30 @@ def test_a_split_beyond_the_reserved_room_stops_with_the_number_needed(tmp_path)
 
     with pytest.raises(CapacityExceeded, match=r"frame \d+, substep \d+: .* set it to at least \d+"):
         run_thread_case(tmp_path, THREAD_SHAPES, 8, "max_particles = 16\n")
+
+
+# ---------------------------------------------------------------- resume
+def test_a_run_resumed_after_splits_equals_the_uninterrupted_run(tmp_path):
+    from pipeline.cache import CacheReader
+    from pipeline.cli import main
+
+    path = tmp_path / "thread.toml"
+    path.write_text(THREAD.format(**THREAD_SHAPES).replace("frames = [1, 12]", "frames = [1, 8]"))
+
+    def run(out, *extra):
+        return main(["run", str(path), "--out", str(out), "--stages", "simulate", "--arch", "cpu", *extra])
+
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert run(full) == 0
+    assert run(part, "--frames", "1:3") == 0
+    a, b = CacheReader(full / "cache"), CacheReader(part / "cache")
+    before = b.read(3)
+    assert before["split_level"].max() > 0  # the run resumes after splits
+    assert run(part, "--resume") == 0
+    assert CacheReader(part / "cache").frames() == a.frames()
+    for f in a.frames():
+        fa, fb = a.read(f), CacheReader(part / "cache").read(f)
+        assert fa.keys() == fb.keys()
+        for k in fa:
+            np.testing.assert_array_equal(fa[k], fb[k], err_msg=f"frame {f} attribute {k}")
+    assert a.read(8)["id"].size > before["id"].size  # and it splits again after the resume

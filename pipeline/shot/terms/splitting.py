@@ -36,10 +36,11 @@ class SplittingParams(Spec):
     # an internal force below this fraction of the external one is no thread holding on (a falling
     # drop's pressure and viscosity are noise about zero, whose sign the opposition test would read)
     internal_floor: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.1
-    # only where the liquid is thin: the fill Σ_j (m_j / ρ0) W_ij over liquid neighbours is 1 in bulk,
-    # 0.85 in a flat free surface, 0.72 along an edge or a strand two particles thick, 0.48 along a
-    # single file (cubic kernel, support 2 spacings). In bulk the children over-compress (the group's
-    # density rose 30-50 % above rest in a lattice), a pressure kick that splashed a landing drop apart
+    # only where the liquid is thin: the fill Σ_j (m_j / ρ0) W_ij over liquid and solid neighbours (the
+    # density sum without air ghosts, over rest) is 1 in bulk and against a wall, 0.85 in a flat free
+    # surface, 0.72 along an edge or a strand two particles thick, 0.48 along a single file (cubic
+    # kernel, support 2 spacings). In bulk the children over-compress (the group's density rose
+    # 30-50 % above rest in a lattice), a pressure kick that splashed a landing drop apart
     max_fill: Annotated[float, Field(gt=0.0, le=1.0)] = 0.75
     # the nearest liquid neighbour behind i (within 60° of −v̂) at least this many of i's spacings away:
     # the thread is stretched there and the children have room (closer, they would crowd in)
