@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="cpu")
 
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
-    b.add_argument("what", choices=["solver", "render", "export"], help="which benchmark")
+    b.add_argument("what", choices=["solver", "render", "export", "thread"], help="which benchmark")
     b.add_argument("--particles", type=int, default=100_000, help="render/export: particle count")
     b.add_argument(
         "--sizes",
@@ -105,6 +105,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="dam-break runs: 28k, 28k-ghost, 101k (WCSPH), 28k-dfsph, 101k-dfsph",
     )
     b.add_argument("--peer", choices=["none", "splishsplash"], default="none")
+    b.add_argument(
+        "--shot",
+        type=Path,
+        help="thread: the shot, run with its [terms.splitting] and without (default shots/thread.toml)",
+    )
     b.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="auto")
     b.add_argument("--out", type=Path, default=Path("out/bench"))
     return p
@@ -304,7 +309,12 @@ def cmd_validate(args) -> int:
 def cmd_bench(args) -> int:
     import importlib
 
-    module = {"solver": "pipeline.bench.solver", "render": "render.bench", "export": "render.export.bench"}[args.what]
+    module = {
+        "solver": "pipeline.bench.solver",
+        "render": "render.bench",
+        "export": "render.export.bench",
+        "thread": "pipeline.bench.thread",
+    }[args.what]
     try:
         mod = importlib.import_module(module)
     except ModuleNotFoundError as exc:
