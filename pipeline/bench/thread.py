@@ -306,11 +306,17 @@ def run_cli(args) -> int:
     return 0
 
 
-def _sampled(rows: list[dict]) -> list[int]:
-    """Indices of the printed rows: every TABLE_EVERY_FRAMES-th, the comparison frame and the last."""
-    keep = set(range(0, len(rows), TABLE_EVERY_FRAMES)) | {len(rows) - 1}
-    if rows:
-        keep.add(min(range(len(rows)), key=lambda k: abs(rows[k]["time"] - COMPARE_TIME_S)))
+def _sampled(variants: list[dict]) -> list[int]:
+    """Frames of the printed table: every TABLE_EVERY_FRAMES-th, the last, the comparison frame,
+    and for each variant the frame of its longest chain and the frame of its first break."""
+    rows = variants[0]["rows"]
+    if not rows:
+        return []
+    keep = {r["frame"] for r in rows[::TABLE_EVERY_FRAMES]} | {rows[-1]["frame"]}
+    keep.add(min(rows, key=lambda r: abs(r["time"] - COMPARE_TIME_S))["frame"])
+    for v in variants:
+        keep.add(max(v["rows"], key=lambda r: r["chain_length"])["frame"])
+        keep |= {next((r["frame"] for r in v["rows"] if r["components"] > 1), rows[0]["frame"])}
     return sorted(keep)
 
 
@@ -323,19 +329,17 @@ def _x(v: float | None) -> str:
 
 
 def _print_table(variants: list[dict], comparison: dict | None) -> None:
-    """One row per sampled frame: time, then particles, liquid pieces and chain length (mm) of each
-    variant, and with two variants their chain ratio (frames matched by number)."""
+    """One row per sampled frame (`_sampled`): frame, time, then particles, liquid pieces and chain
+    length (mm) of each variant, and with two variants their chain ratio (frames matched by number)."""
     tags = ["split", NO_SPLIT] if comparison else [NO_SPLIT]
-    cols = ["time_s"] + [f"{t}_{c}" for t in tags for c in ("particles", "pieces", "chain_mm")]
+    cols = ["frame", "time_s"] + [f"{t}_{c}" for t in tags for c in ("particles", "pieces", "chain_mm")]
     if comparison:
         cols.append("chain_ratio")
     print(" | ".join(cols))
     by_frame = [{r["frame"]: r for r in v["rows"]} for v in variants]
     ratio = {r["frame"]: r["ratio"] for r in comparison["ratios"]} if comparison else {}
-    rows = variants[0]["rows"]
-    for k in _sampled(rows):
-        frame = rows[k]["frame"]
-        cells = [f"{rows[k]['time']:.3f}"]
+    for frame in _sampled(variants):
+        cells = [str(frame), f"{next(f[frame]['time'] for f in by_frame if frame in f):.3f}"]
         for frames in by_frame:
             r = frames.get(frame)
             cells += ["-"] * 3 if r is None else [str(r["dynamic"]), str(r["components"]), _mm(r["chain_length"])]
@@ -350,7 +354,7 @@ def _print_summary(variants: list[dict], comparison: dict | None) -> None:
         brk = "never" if v["first_break_s"] is None else f"{v['first_break_s']:.3f} s"
         print(
             f"{v['variant']}: particles {v['particles_start']} -> {v['particles_end']}, {v['substeps']} substeps, "
-            f"simulate {v['simulate_wall_s']:.1f} s (loop {v['loop_wall_s']:.1f} s, steady {v['steady_wall_s']} s), "
+            f"simulate {v['simulate_wall_s']:.1f} s (loop {v['loop_wall_s']:.1f} s, steady {_x(v['steady_wall_s'])} s), "
             f"longest chain {max(r['chain_length'] for r in v['rows']) * MM_PER_M:.1f} mm, first break {brk}"
         )
     if comparison:
@@ -358,9 +362,12 @@ def _print_summary(variants: list[dict], comparison: dict | None) -> None:
             f"chain ratio (split / no split) at t = {COMPARE_TIME_S:g} s (frame {comparison['compare_frame']}): "
             f"{_x(comparison['chain_ratio_at_compare'])}"
         )
+        # the steady wall is the fair figure: each run compiles its kernels in its first frame,
+        # and the second run in a process may compile what the first found in the offline cache
         print(
-            f"cost of splitting: loop wall x{_x(comparison['loop_wall_ratio'])}, steady wall "
-            f"x{_x(comparison['steady_wall_ratio'])}, particles at the end x{_x(comparison['particle_ratio_end'])}"
+            f"cost of splitting: steady wall x{_x(comparison['steady_wall_ratio'])} (first frame's compilation "
+            f"left out; whole loop x{_x(comparison['loop_wall_ratio'])}), particles at the end "
+            f"x{_x(comparison['particle_ratio_end'])}"
         )
 
 
@@ -380,6 +387,7 @@ def _plot(variants: list[dict], path: Path) -> bool:
         bottom.step(t, [r["components"] for r in v["rows"]], where="post", label=v["variant"])
     for ax in (top, bottom):
         ax.axvline(COMPARE_TIME_S, color="0.6", linestyle=":", linewidth=1)
+    top.set_ylim(bottom=0.0)
     top.set_ylabel("chain length (mm)")
     top.set_title("viscous thread off a ledge: longest liquid piece along gravity")
     top.legend()

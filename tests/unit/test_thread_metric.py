@@ -12,6 +12,7 @@ from pipeline.bench.thread import (
     SPLIT_TERM,
     cache_rows,
     chain_length,
+    compare,
     has_splitting,
     liquid_components,
     without_splitting,
@@ -193,3 +194,20 @@ def test_bench_thread_is_a_bench_choice():
     args = build_parser().parse_args(["bench", "thread", "--shot", str(THREAD)])
     assert args.what == "thread" and args.shot == THREAD
     assert build_parser().parse_args(["bench", "thread"]).shot is None
+
+
+def test_compare_ratios_and_costs():
+    def variant(chains, wall, particles):
+        rows = [
+            {"frame": 1001 + k, "time": k / 24.0, "chain_length": c, "components": 1, "dynamic": particles}
+            for k, c in enumerate(chains)
+        ]
+        return {"rows": rows, "loop_wall_s": wall, "steady_wall_s": wall / 2, "particles_end": particles}
+
+    split = variant([0.02, 0.06, 0.12], 30.0, 3000)
+    base = variant([0.02, 0.03, 0.0], 10.0, 2000)
+    out = compare(split, base, at=1 / 24.0)
+    assert [r["ratio"] for r in out["ratios"]] == pytest.approx([1.0, 2.0, None])  # no chain: no ratio
+    assert out["compare_frame"] == 1002 and out["chain_ratio_at_compare"] == pytest.approx(2.0)
+    assert out["loop_wall_ratio"] == out["steady_wall_ratio"] == pytest.approx(3.0)
+    assert out["particle_ratio_end"] == pytest.approx(1.5)
