@@ -87,7 +87,9 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
         (dmax - dmin) + 2 * pad,
         layout.max_h,
         periodic=tuple(periodic),
-        max_neighbors=sol.max_neighbors,
+        max_neighbors=max(
+            [sol.max_neighbors, *(cls.max_neighbours(getattr(spec.terms, n), sol.max_neighbors) for n, cls in selected)]
+        ),
         uniform_h=bool(np.all(h == np.float32(layout.max_h))) and Role.CHANGES_H not in roles,
         kernel_values=Role.READS_KERNEL_VALUES in roles,
     )

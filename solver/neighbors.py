@@ -348,8 +348,9 @@ class NeighborGrid:
         over = int(self.overflow[None])
         if over:
             raise NeighborOverflow(
-                f"a particle has {over} neighbours, more than solver.max_neighbors = "
-                f"{self.max_neighbors}: the material is over-compressed or the setting too low"
+                f"a particle has {over} neighbours, more than its list's room of {self.max_neighbors} "
+                f"(solver.max_neighbors, or more with splitting): the material is over-compressed or "
+                f"the setting too low"
             )
 
     # ------------------------------------------------------------ locality

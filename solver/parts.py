@@ -22,7 +22,8 @@ that is not there compiles nothing):
     end_substep(dt)                           python, after the position update
     dt_limit() -> (seconds, reason)           python, the largest stable step it allows
 
-Capacity: `max_dynamic(params, dynamic)`, the most dynamic particles the part may make (classmethod).
+Capacity (classmethods): `max_dynamic(params, dynamic)`, the most dynamic particles the part may make;
+`max_neighbours(params, base)`, the room each neighbour list needs with it.
 Restart: `begin_run()` on a fresh run, `restore(meta)` on a resume, `restart_meta()` what the frame
 carries for it, `stats()` what the run reports.
 """
@@ -84,6 +85,11 @@ class Part:
 
     def dt_limit(self) -> tuple[float, str]:
         return float("inf"), self.name
+
+    @classmethod
+    def max_neighbours(cls, params, base: int) -> int:
+        """Room in each neighbour list with this part, given solver.max_neighbors (`base`)."""
+        return base
 
     @classmethod
     def max_dynamic(cls, params, dynamic: int) -> int:

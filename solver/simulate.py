@@ -23,6 +23,7 @@ from pipeline.shot import LoadedShot
 from . import runtime
 from .assembly import assemble
 from .contract import cache_attributes
+from .neighbors import NeighborOverflow
 from .diagnosis import (
     CapacityExceeded,
     ParticleLeftDomain,
@@ -127,8 +128,8 @@ class Simulation:
                 self.state.choose_loop_order(self._threads)
             try:
                 self.scheme.substep(dt)
-            except CapacityExceeded as exc:
-                raise CapacityExceeded(f"frame {frame}, substep {self.substeps + 1}: {exc}") from None
+            except (CapacityExceeded, NeighborOverflow) as exc:
+                raise type(exc)(f"frame {frame}, substep {self.substeps + 1}: {exc}") from None
             self.substeps += 1
             count += 1
             self.time = self.time + dt if steps > 1 else t_end
@@ -282,7 +283,7 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
             writer.write_frame(frame, sim.frame_arrays(), sim.frame_meta())
             if options.progress:
                 options.progress("simulate", k, total, f"substeps {steps}")
-    except (SimulationDiverged, TimeStepTooSmall, ParticleLeftDomain, CapacityExceeded) as exc:
+    except (SimulationDiverged, TimeStepTooSmall, ParticleLeftDomain, CapacityExceeded, NeighborOverflow) as exc:
         writer.finalize("failed", {"error": str(exc)})
         raise RunFailure(str(exc)) from None
     wall = time.perf_counter() - t0

@@ -72,6 +72,12 @@ class AdaptiveSplitting(Term):
     services = (ObjectTables,)
 
     @classmethod
+    def max_neighbours(cls, params, base: int) -> int:
+        """Split particles gather where the liquid is thin, but an unsplit particle beside them sees
+        its half-space of level-1 ones, (s + 1) times as dense: (1 + (s + 1)) / 2 times the room."""
+        return base * (params.children + 2) // 2
+
+    @classmethod
     def max_dynamic(cls, params, dynamic: int) -> int:
         return params.max_particles if params.max_particles is not None else DEFAULT_PARTICLE_FACTOR * dynamic
 
