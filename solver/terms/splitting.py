@@ -12,14 +12,15 @@ explicit form whichever method integrates it), as accelerations:
     a_int = Σ_{j liquid} (a^p_ij + a^μ_ij)           the liquid's pressure and viscosity
     split when ‖a_ext‖ > force_ratio ‖a_int‖ and a_ext · a_int < −opposition ‖a_ext‖ ‖a_int‖,
     and ‖a_int‖ ≥ internal_floor ‖a_ext‖, Σ_j (m_j / ρ0) W_ij ≤ max_fill and a gap behind i of
-    at least min_gap spacings (the seed's two conditions, and three of ours: the floor keeps a
+    more than min_gap spacings (the seed's two conditions, and three of ours: the floor keeps a
     falling drop, whose internal force is noise about zero, from splitting on the sign of that
     noise; the fill and the gap keep splitting to thin, stretched liquid, threads and edges, where
     the children fill gaps: in bulk they over-compress, a pressure kick)
 
 Split (fig. 12): i stays where it is and `children` = s particles go behind it, against its motion
-(b̂ = −v̂), spread evenly over the gap to its nearest liquid neighbour behind it, at most its kernel
-radius: child k at x_i + (k / (s + 1)) d b̂. The group takes level l + 1, mass m / (s + 1) (eq. 26;
+(b̂ = −v̂), spread evenly over the gap d to its nearest liquid neighbour behind it (within its
+kernel radius: a particle with no liquid behind it trails nothing and does not split): child k at
+x_i + (k / (s + 1)) d b̂. The group takes level l + 1, mass m / (s + 1) (eq. 26;
 i keeps the rounding remainder, so the group's sum is m), kernel support and radius × (s + 1)^(−1/3)
 (eq. 27); every other field (velocity, temperature, enthalpy, phase, material, the other parts'
 state) is copied. Children take new ids counted up from the largest the run has had.
@@ -151,7 +152,7 @@ class AdaptiveSplitting(Term):
                     xi, hi = s.position[i], s.h[i]
                     fill = s.mass[i] * k.w(0.0, hi)  # Σ_j m_j W_ij over liquid and ghost solids, over ρ0 below
                     back = -vi / ti.max(speed, STILL)
-                    gap = s.h[i]
+                    gap = 2.0 * hi  # the nearest liquid neighbour behind i (none: no thread behind it)
                     for p in range(g.first[i], g.end(i)):
                         j = g.neighbors[p]
                         rij = g.offset(xi, s.position[j])
@@ -172,7 +173,7 @@ class AdaptiveSplitting(Term):
                     ne, ni = ext.norm(), inner.norm()
                     fill /= self.tables.rest_density[s.object[i]]
                     holds = ni >= self.internal_floor * ne  # the liquid holds on to i at all
-                    room = gap >= self.min_gap * s.radius[i]
+                    room = self.min_gap * s.radius[i] < gap < hi
                     if (
                         room
                         and fill <= self.max_fill

@@ -86,3 +86,16 @@ def test_an_undeclared_service_is_refused(sim_with):
     sim = sim_with("[terms.xsph]\n")
     with pytest.raises(RuntimeError, match="SurfaceField"):
         sim.ctx.require(SurfaceField)
+
+
+def test_splitting_brings_mixed_sizes_only_when_selected(sim_with):
+    sim = sim_with("[terms.xsph]\n")
+    assert not sim.ctx.kernels.mixed and not sim.ctx.mixed_sizes
+    assert not any(name.startswith("split_") for name in sim.state.extra)
+    assert sim.state.capacity == sim.state.n  # no room reserved: nothing adds particles
+    base = sim.grid.max_neighbors
+    sim = sim_with("[terms.xsph]\n[terms.splitting]\n")
+    assert sim.ctx.kernels.mixed and sim.ctx.mixed_sizes and not sim.grid.uniform_h
+    assert {"split_flag", "split_back", "split_source", "split_claimed"} <= set(sim.state.extra)
+    assert sim.state.capacity == sim.state.n_boundary + 4 * sim.state.n_dynamic
+    assert sim.grid.max_neighbors == base * 2  # (s + 2) / 2 with s = 2

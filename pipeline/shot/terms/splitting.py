@@ -42,9 +42,11 @@ class SplittingParams(Spec):
     # kernel, support 2 spacings). In bulk the children over-compress (the group's density rose
     # 30-50 % above rest in a lattice), a pressure kick that splashed a landing drop apart
     max_fill: Annotated[float, Field(gt=0.0, le=1.0)] = 0.75
-    # the nearest liquid neighbour behind i (within 60° of −v̂) at least this many of i's spacings away:
-    # the thread is stretched there and the children have room (closer, they would crowd in)
-    min_gap: Annotated[float, Field(ge=0.0, le=4.0)] = 1.0
+    # the nearest liquid neighbour behind i (within 60° of −v̂ and the kernel radius) more than this many
+    # of i's spacings away: the thread is stretched there and the children have room (closer, they
+    # would crowd in; a seeded lattice is at exactly 1, and a split group at a third of its gap, so
+    # neither splits again before it stretches)
+    min_gap: Annotated[float, Field(ge=0.0, le=2.0)] = 1.2
     # slower particles never split: a resting pool's hydrostatic balance meets the force test at noise level
     min_speed: Annotated[float, Field(ge=0.0)] = 0.02
     # dynamic particles the run may hold at most (capacity is reserved for them up front; a split that
