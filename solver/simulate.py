@@ -23,7 +23,6 @@ from pipeline.shot import LoadedShot
 from . import runtime
 from .assembly import assemble
 from .contract import cache_attributes
-from .neighbors import NeighborOverflow
 from .diagnosis import (
     CapacityExceeded,
     ParticleLeftDomain,
@@ -33,6 +32,7 @@ from .diagnosis import (
     fastest_particle,
     left_domain_failure,
 )
+from .neighbors import NeighborOverflow
 
 log = logging.getLogger("tallow")
 __all__ = [

@@ -154,15 +154,14 @@ def test_cache_rows_per_frame(tmp_path):
 def test_the_copy_without_splitting_is_the_same_shot(tmp_path):
     """[terms.splitting] removed, nothing else: the copy loads to the shot without the table."""
     text = THREAD.read_text()
-    marker = "[render.camera]"
-    assert marker in text
-    with_split = tmp_path / "with_split.toml"
-    with_split.write_text(text.replace(marker, f"[terms.{SPLIT_TERM}]\nmax_level = 3\n\n{marker}"))
-    assert has_splitting(with_split) and not has_splitting(THREAD)
-    copy = without_splitting(with_split, tmp_path)
+    table = f"[terms.{SPLIT_TERM}]\n"
+    assert table in text and has_splitting(THREAD)
+    copy = without_splitting(THREAD, tmp_path)
     assert not has_splitting(copy)
-    loaded, shipped = load_shot(copy), load_shot(THREAD)
-    assert loaded.spec == shipped.spec and loaded.hash == shipped.hash
+    by_hand = tmp_path / "by_hand.toml"
+    by_hand.write_text(text.replace(table, ""))
+    loaded, expected = load_shot(copy), load_shot(by_hand)
+    assert loaded.spec == expected.spec and loaded.spec.terms.splitting is None
 
 
 def test_the_copy_keeps_mesh_paths_working(tmp_path):
@@ -185,7 +184,7 @@ def test_the_copy_keeps_mesh_paths_working(tmp_path):
 
 def test_thread_shot_loads_and_checks(capsys):
     shot = load_shot(THREAD)
-    assert shot.spec.terms.enabled() == ["ghost", "viscosity", "xsph"]
+    assert shot.spec.terms.enabled() == ["ghost", "viscosity", "xsph", "splitting"]
     assert main(["check", str(THREAD)]) == 0
     assert "ok" in capsys.readouterr().out
 

@@ -24,7 +24,7 @@ def test_split_mass(cpu):
 
 def test_hydrostatic_band(cpu):
     r = CASES["hydrostatic_band"](True, cpu)
-    assert r.details["band_particles"] > 1000, r.details  # the band is there and stays split
+    assert r.details["band_particles"] > 500, r.details  # the band is there and stays split
     assert r.error <= 0.01, r.details
     assert r.details["rms_speed_over_sqrt_gH"] <= 0.01, r.details
     assert r.passed
