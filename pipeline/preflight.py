@@ -115,7 +115,7 @@ def _seeding_problems(shot: LoadedShot, meshes: dict) -> list[ShotProblem]:
 
     spec, problems = shot.spec, []
     for i, obj in enumerate(spec.objects):
-        s = obj.spacing
+        s = budget.seeded_spacing(spec, obj)
         inside, kept, hit = 0, 0, set()
         for pts in seeding.solid_chunks(obj.shape, s, meshes.get(f"objects[{i}].shape.path"), anchor=spec.domain.min):
             inside += len(pts)

@@ -11,6 +11,7 @@ import numpy as np
 from pipeline.cache import CORE_ATTRIBUTES
 from pipeline.constants import ZERO_CELSIUS
 from pipeline.shot import LoadedShot, ShotError, ShotProblem
+from pipeline.shot.budget import seeded_spacing
 
 from .contract import SOLVER_ATTRIBUTES
 
@@ -48,8 +49,7 @@ def build_layout(shot: LoadedShot) -> Layout:
     for i, obj in enumerate(spec.objects):
         mat = shot.materials[obj.name]
         level = obj.split_level
-        shrink = float(ratio) ** (-level / 3.0)  # eq. 27: h_l = h / (s + 1)^(l/3), the spacing alike
-        s = obj.spacing * shrink
+        s = seeded_spacing(spec, obj)  # eq. 27: h_l = h / (s + 1)^(l/3), the spacing alike
         pts = seeding.sample_solid(obj.shape, s, meshes.get(("objects", i)), anchor=spec.domain.min)
         for c, col in enumerate(spec.colliders):  # no object particle inside a collider
             if len(pts):
@@ -64,7 +64,7 @@ def build_layout(shot: LoadedShot) -> Layout:
             )
         h0 = sol.support_factor * obj.spacing
         mass0 = mat.density / seeding.lattice_density_sum(sol.kernel, obj.spacing, h0)
-        h, mass = h0 * shrink, mass0 / float(ratio) ** level  # eqs. 26-27
+        h, mass = sol.support_factor * s, mass0 / float(ratio) ** level  # eqs. 26-27
         liquid = obj.phase == "liquid" or (obj.phase == "auto" and obj.temperature_c >= mat.melting_point_c)
         depth = np.maximum(-seeding.signed_distance(obj.shape, pts, meshes.get(("objects", i))), 0.0)
         dyn.append(

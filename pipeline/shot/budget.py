@@ -60,6 +60,24 @@ def spacings(spec: Shot) -> tuple[float, float]:
     )
 
 
+def seeded_spacing(spec: Shot, obj) -> float:
+    """An object's lattice spacing: its `spacing`, finer when it is seeded pre-split (eq. 27)."""
+    split = spec.terms.splitting
+    if not obj.split_level or split is None:
+        return obj.spacing
+    return obj.spacing * (split.children + 1) ** (-obj.split_level / 3.0)
+
+
+def reserved_dynamic(spec: Shot, est: Estimate) -> float:
+    """The dynamic particles the state holds room for: the seeded ones, or with splitting its
+    max_particles (default 4 x the seeded; solver/terms/splitting.py)."""
+    seeded = sum(est.objects)
+    split = spec.terms.splitting
+    if split is None:
+        return seeded
+    return max(seeded, split.max_particles if split.max_particles is not None else 4 * seeded)
+
+
 def estimate(spec: Shot, meshes: Mapping[str, MeshStats] | None = None) -> Estimate:
     from .load import shape_bounds
 
@@ -69,7 +87,7 @@ def estimate(spec: Shot, meshes: Mapping[str, MeshStats] | None = None) -> Estim
 
     objects = []
     for i, obj in enumerate(spec.objects):
-        key, s = f"objects[{i}]", obj.spacing
+        key, s = f"objects[{i}]", seeded_spacing(spec, obj)
         mesh = meshes.get(f"{key}.shape.path")
         b = _bounds(obj.shape, mesh, shape_bounds)
         objects.append(_volume(obj.shape, mesh) / s**3)
@@ -111,6 +129,26 @@ def estimate(spec: Shot, meshes: Mapping[str, MeshStats] | None = None) -> Estim
 def problems(path: Path, spec: Shot, est: Estimate) -> list[ShotProblem]:
     """The limits an estimate breaks, each with its numbers."""
     out = []
+    split = spec.terms.splitting
+    if split is not None and split.max_particles is not None and split.max_particles < 0.9 * sum(est.objects):
+        out.append(
+            ShotProblem(
+                path,
+                "terms.splitting.max_particles",
+                "at least the dynamic particles the objects seed (room for what splitting adds beyond them)",
+                f"{split.max_particles:,} against about {_n(sum(est.objects))} seeded",
+            )
+        )
+    reserved = reserved_dynamic(spec, est) + sum(est.colliders) + est.walls
+    if split is not None and reserved > MAX_PARTICLES >= est.particles:
+        out.append(
+            ShotProblem(
+                path,
+                "terms.splitting.max_particles",
+                f"at most {MAX_PARTICLES:,} particles in all, the room splitting reserves included",
+                f"about {_n(reserved)}",
+            )
+        )
     if est.particles > MAX_PARTICLES:
         parts = [f"objects {_n(sum(est.objects))}", f"collider shells {_n(sum(est.colliders))}"]
         if spec.domain.walls == "particles":
