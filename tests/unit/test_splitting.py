@@ -201,6 +201,7 @@ def test_a_split_beyond_the_reserved_room_stops_with_the_number_needed(tmp_path)
 
 
 # ---------------------------------------------------------------- resume
+@pytest.mark.slow
 def test_a_run_resumed_after_splits_equals_the_uninterrupted_run(tmp_path):
     from pipeline.cache import CacheReader
     from pipeline.cli import main
