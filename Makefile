@@ -40,7 +40,7 @@ demo: setup
 	$(VENV)/bin/tallow run $(DEMO_SHOT) --overwrite
 
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=25
 
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow" tests/unit tests/hostile tests/test_architecture.py
