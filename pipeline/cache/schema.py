@@ -89,6 +89,9 @@ class Manifest:
     schema_version: int = SCHEMA_VERSION
     status: str = "running"  # running | complete | failed
     stats: dict = None  # counters the run accumulates (removed mass, escaped particles, ...)
+    # the flow-control curves as the run used them (resampled, projected nodes): [{"name", "kind":
+    # "path" | "contour", "closed", "points": [[x, y, z], ...] (m), "ranges": {name: m}}]
+    controls: list = None
 
     def to_json(self) -> dict:
         return {
@@ -105,6 +108,7 @@ class Manifest:
             "solver": self.solver,
             "status": self.status,
             "stats": self.stats or {},
+            "controls": self.controls or [],
         }
 
     @staticmethod
@@ -125,6 +129,7 @@ class Manifest:
             up_axis=d["up_axis"],
             status=d["status"],
             stats=d.get("stats", {}),
+            controls=d.get("controls", []),
         )
 
     def attribute(self, name: str) -> Attribute:

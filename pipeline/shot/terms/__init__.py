@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from .conduction import ConductionParams
+from .control import PathControlParams, ShapeControlParams
 from .elasticity import ElasticityParams
 from .emission import EmissionParams
 from .ghost import GhostParams
@@ -39,4 +40,6 @@ TERMS: dict[str, TermEntry] = {
     "viscosity": TermEntry(ViscosityParams, "viscosity:Viscosity"),  # seed eqs. 9/29; Weiler et al. 2018
     "xsph": TermEntry(XsphParams, "xsph:Xsph"),  # seed eq. 14
     "splitting": TermEntry(SplittingParams, "splitting:AdaptiveSplitting"),  # seed section 3.4, eqs. 26-29
+    "path_control": TermEntry(PathControlParams, "path_control:PathControl"),  # seed section 3.5.1, eqs. 30-35
+    "shape_control": TermEntry(ShapeControlParams, "shape_control:ShapeControl"),  # seed section 3.5.2, eqs. 36-37
 }
