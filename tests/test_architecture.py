@@ -37,12 +37,32 @@ def test_render_never_imports_solver_or_taichi():
     assert offenders("render", {"solver", "taichi"}) == {}
 
 
+# the one heavy import a leaf may make, inside a function only: USD curve files (flow control) are
+# read at check time, and only a shot naming one pays for pxr
+LAZY_IN_LEAVES = {"pipeline/shot/curves.py": {"pxr"}}
+
+
 def test_shot_and_cache_are_leaves():
     allowed = {"numpy", "pydantic", "__future__"} | set(sys.stdlib_module_names)
     for pkg in ("pipeline.shot", "pipeline.cache"):
         for f, names in imports_of(pkg).items():
-            bad = {n for n in names if n.split(".")[0] not in allowed}
+            ok = allowed | LAZY_IN_LEAVES.get(f, set())
+            bad = {n for n in names if n.split(".")[0] not in ok}
             assert not bad, f"{f} imports {bad}"
+
+
+def test_lazy_leaf_imports_stay_inside_functions():
+    for f, lazy in LAZY_IN_LEAVES.items():
+        tree = ast.parse((ROOT / f).read_text())
+        top = set()
+        module_level = [n for n in tree.body if not isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
+        for node in module_level:  # TYPE_CHECKING blocks too: ruff may move those imports out
+            for sub in ast.walk(node):
+                if isinstance(sub, ast.Import):
+                    top |= {a.name.split(".")[0] for a in sub.names}
+                elif isinstance(sub, ast.ImportFrom) and sub.module and sub.level == 0:
+                    top.add(sub.module.split(".")[0])
+        assert not top & lazy, f"{f} imports {top & lazy} at module level"
 
 
 def test_solver_never_imports_render():
@@ -60,7 +80,8 @@ def test_import_linter_contracts():
 def test_check_does_not_load_taichi():
     code = (
         "import sys; from pipeline.cli import main; main(['check', 'shots/wax_slope.toml']); "
-        "assert 'taichi' not in sys.modules and 'moderngl' not in sys.modules, 'heavy import'"
+        "assert 'taichi' not in sys.modules and 'moderngl' not in sys.modules, 'heavy import'; "
+        "assert 'pxr' not in sys.modules, 'pxr without a USD curve'"
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
