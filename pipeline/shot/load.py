@@ -14,9 +14,11 @@ from pathlib import Path
 from pydantic import BaseModel, ValidationError
 
 from . import budget
+from . import curves as curve_io
 from .budget import MAX_PARTICLES  # noqa: F401  (re-exported: the limit lives with the estimate)
 from .errors import ShotError, ShotProblem
 from .model import Material, MaterialOverrides, ObjectSpec, Shot
+from .terms.control import CURVE_SUFFIXES
 
 if typing.TYPE_CHECKING:  # numpy is imported where it is used: `tallow check` stays light
     import numpy as np
@@ -75,6 +77,7 @@ def load_shot(path: str | Path) -> LoadedShot:
     _check_names(path, spec, problems)
     materials = _materials(path, spec, problems)
     assets = _assets(path, spec, problems)
+    _curves(path, spec, problems, assets)
     problems += placement_problems(path, spec)
     _check_terms(path, spec, problems)
     if not problems:  # meshes count as empty here; the preflight counts them (pipeline/preflight.py)
@@ -119,6 +122,77 @@ def _assets(path: Path, spec: Shot, problems: list[ShotProblem]) -> dict[str, Pa
             else:
                 assets[key] = p
     return assets
+
+
+def _curves(path: Path, spec: Shot, problems: list[ShotProblem], assets: dict[str, Path]) -> None:
+    """Every flow-control curve read once, as the solver will read it (pipeline/shot/curves.py):
+    a curve that is missing, unreadable, outside the domain or projected onto nothing is refused
+    here, naming its key, rather than minutes into a run. Curve files join `assets` under
+    `<prefix>.file`, so that editing a curve changes the shot hash."""
+    surfaces = [o.name for o in spec.objects] + [c.name for c in spec.colliders]
+    seen: dict[str, str] = {}
+    for prefix, _kind, source in curve_io.control_curves(spec):
+        if source.name in seen:
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"{prefix}.name",
+                    f"a name unique among paths and contours (also {seen[source.name]})",
+                    repr(source.name),
+                )
+            )
+        seen.setdefault(source.name, prefix)
+        if source.project_onto is not None and source.project_onto not in surfaces:
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"{prefix}.project_onto",
+                    f"the name of an object or collider, one of {surfaces}",
+                    repr(source.project_onto),
+                )
+            )
+        key = f"{prefix}.points"
+        if source.file is not None:
+            key = f"{prefix}.file"
+            file = curve_io.curve_file(source, path)
+            if file.suffix.lower() not in CURVE_SUFFIXES:
+                problems.append(ShotProblem(path, key, f"a curve file ending in {CURVE_SUFFIXES}", repr(source.file)))
+                continue
+            if not file.is_file():
+                problems.append(
+                    ShotProblem(path, key, f"an existing file relative to the shot ({file})", repr(source.file))
+                )
+                continue
+            assets[key] = file
+        try:
+            pts = curve_io.read_polyline(source, path)
+        except curve_io.CurveReadError as exc:
+            problems.append(ShotProblem(path, f"{prefix}.{exc.key_suffix}", exc.expected, exc.got))
+            continue
+        closed = getattr(source, "closed", False)
+        if not curve_io.polyline_length(pts, closed) > 0:
+            problems.append(
+                ShotProblem(path, key, "a curve of non-zero length", f"{len(pts)} points, all at one place")
+            )
+        _curve_in_domain(path, spec, key, pts, problems)
+
+
+def _curve_in_domain(path: Path, spec: Shot, key: str, pts, problems: list[ShotProblem]) -> None:
+    import numpy as np
+
+    lo, hi = np.array(spec.domain.min), np.array(spec.domain.max)
+    outside = ((pts < lo - 1e-9) | (pts > hi + 1e-9)).any(axis=1)
+    if outside.any():
+        k = int(np.argmax(outside))
+        problems.append(
+            ShotProblem(
+                path,
+                key,
+                f"curve points inside the domain {list(spec.domain.min)}..{list(spec.domain.max)}",
+                f"point {k} at {[_round(v) for v in pts[k]]}"
+                + (f", {int(outside.sum())} outside" if outside.sum() > 1 else ""),
+            )
+        )
 
 
 def shape_bounds(shape) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
