@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import pytest
 from shot_mutations import dump_toml
@@ -359,6 +360,112 @@ def test_viscosity_table_limit_is_the_solvers():
 def test_initial_speed_above_max_speed_is_refused(check):
     raw = _with_value(("objects", 0, "velocity"), [200.0, 0.0, 0.0])
     assert_refused(check(raw), "objects[0].velocity", "solver.max_speed (100 m/s)", "200 m/s")
+
+
+# ---------------------------------------------------------------- flow-control curves
+CURVES_USD = Path(__file__).resolve().parents[1] / "shots_bad" / "curves" / "paths.usda"  # /World/paths
+
+
+def curve_shot(term: str = "path_control", **curve) -> dict:
+    raw = base_shot()
+    lists = {"path_control": "paths", "shape_control": "contours"}
+    raw["terms"][term] = {lists[term]: [{"name": "runnel", **curve}]}
+    return raw
+
+
+def usd_beside(tmp_path, data: bytes | None = None) -> str:
+    (tmp_path / "curves.usda").write_bytes(CURVES_USD.read_bytes() if data is None else data)
+    return "curves.usda"
+
+
+def test_usd_curve_is_read_by_check(check, tmp_path):
+    pytest.importorskip("pxr")
+    name = usd_beside(tmp_path)
+    # /World/paths is about 0.05 m off the floor, x -0.03..0.03: inside this domain once shifted
+    raw = curve_shot(file=name, prim="/World/paths")
+    raw["domain"]["min"] = [-0.1, 0.0, -0.1]
+    raw["objects"][0]["shape"]["center"] = [0.0, 0.05, 0.0]
+    raw["colliders"][0]["shape"] = {"type": "box", "min": [-0.1, 0.0, -0.1], "max": [0.1, 0.01, 0.1]}
+    raw["heat_sources"][0]["position"] = [0.0, 0.09, 0.0]
+    status, err, _ = check(raw, extra=(name,))
+    assert status == 0, err
+
+
+def test_usd_curve_outside_the_domain_names_the_file(check, tmp_path):
+    pytest.importorskip("pxr")
+    name = usd_beside(tmp_path)  # x down to -0.03: below this domain's min
+    assert_refused(
+        check(curve_shot(file=name, prim="/World/paths"), extra=(name,)),
+        "terms.path_control.paths[0].file",
+        "inside the domain",
+        "point 0",
+    )
+
+
+@pytest.mark.parametrize(
+    "curve,key,words",
+    [
+        ({"prim": "/World"}, "terms.path_control.paths[0].prim", ("BasisCurves", "Xform")),
+        ({"prim": "/World/paths", "curve": 1}, "terms.path_control.paths[0].curve", ("below 1",)),
+        ({}, "terms.path_control.paths[0].prim", ("prim's path",)),
+    ],
+    ids=["not_basis_curves", "no_such_curve", "no_prim"],
+)
+def test_usd_curve_faults_are_refused(check, tmp_path, curve, key, words):
+    pytest.importorskip("pxr")
+    name = usd_beside(tmp_path)
+    assert_refused(check(curve_shot(file=name, **curve), extra=(name,)), key, *words)
+
+
+def test_usd_curve_of_random_bytes_is_refused(check, tmp_path):
+    import random
+
+    pytest.importorskip("pxr")
+    name = usd_beside(tmp_path, random.Random(7).randbytes(4096))
+    text = assert_refused(
+        check(curve_shot(file=name, prim="/World/paths"), extra=(name,)), "terms.path_control.paths[0].file", "USD"
+    )
+    assert "Traceback" not in text
+
+
+def test_curve_file_of_another_kind_is_refused(check, tmp_path):
+    (tmp_path / "curve.svg").write_text("<svg/>")
+    assert_refused(
+        check(curve_shot(file="curve.svg"), extra=("curve.svg",)), "terms.path_control.paths[0].file", ".obj"
+    )
+
+
+@pytest.mark.parametrize("value", [NAN, INF], ids=["nan", "inf"])
+def test_non_finite_curve_points_are_refused(check, value):
+    raw = curve_shot(points=[[0.05, 0.05, 0.05], [0.06, value, 0.05]])
+    assert_refused(check(raw), "terms.path_control.paths[0].points[1][1]", "finite number")
+
+
+def test_curve_names_are_unique_across_paths_and_contours(check):
+    raw = curve_shot(points=[[0.02, 0.05, 0.05], [0.08, 0.05, 0.05]])
+    raw["terms"]["shape_control"] = {
+        "contours": [{"name": "runnel", "points": [[0.02, 0.02, 0.02], [0.08, 0.02, 0.02], [0.08, 0.02, 0.08]]}]
+    }
+    assert_refused(check(raw), "terms.shape_control.contours[0].name", "unique among paths and contours")
+
+
+def test_contour_projected_onto_nothing_is_refused(check):
+    raw = curve_shot("shape_control", points=[[0.02, 0.02, 0.02], [0.08, 0.02, 0.02]], project_onto="table")
+    assert_refused(check(raw), "terms.shape_control.contours[0].project_onto", "'blob', 'plate'", "'table'")
+
+
+def test_refused_curve_run_writes_nothing(tmp_path, monkeypatch, capsys):
+    import sys
+
+    shot = tmp_path / "shot.toml"
+    shot.write_text(dump_toml(curve_shot(file="nowhere.obj")))
+    monkeypatch.chdir(tmp_path)
+    taichi_before = "taichi" in sys.modules
+    assert main(["run", str(shot), "--out", str(tmp_path / "run")]) == 2
+    assert f"{shot}: terms.path_control.paths[0].file" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["shot.toml"]
+    if not taichi_before:
+        assert "taichi" not in sys.modules, "a refused run loaded the solver"
 
 
 # ---------------------------------------------------------------- a refused run writes nothing
