@@ -3,6 +3,7 @@
 A "blob" of liquid particles on a jittered lattice falls and warms; "drip" is a second, smaller
 fluid object; "plate" is a collider sampled as boundary particles (phase 2). The fluid count
 changes between frames: particles split (new ids) and evaporate (ids removed), as in a real run.
+`controls=` writes flow-control curves into the manifest (CONTROLS: a path and a closed contour).
 """
 
 from __future__ import annotations
@@ -19,6 +20,25 @@ OBJECTS = [
     {"name": "drip", "kind": "object", "material": "paraffin"},
 ]
 DENSITY = 900.0  # kg/m^3, paraffin
+
+# manifest `controls` entries (pipeline/cache/schema.py): a path down the blob's side onto the
+# plate, and a closed contour (a square ring) on the plate around the drip
+CONTROLS = [
+    {
+        "name": "runnel",
+        "kind": "path",
+        "closed": False,
+        "points": [[-0.05, 0.14, 0.0], [-0.062, 0.1, 0.003], [-0.07, 0.05, 0.004], [-0.09, 0.013, 0.0]],
+        "ranges": {"influence": 0.016},
+    },
+    {
+        "name": "rim-1",
+        "kind": "contour",
+        "closed": True,
+        "points": [[0.045, 0.013, -0.015], [0.085, 0.013, -0.015], [0.085, 0.013, 0.025], [0.045, 0.013, 0.025]],
+        "ranges": {"inner": 0.008, "outer": 0.024},
+    },
+]
 
 
 def _lattice(n: int, spacing: float, corner, rng) -> np.ndarray:
@@ -78,8 +98,10 @@ def write_synthetic_cache(
     boundary: int = 300,
     shot_name: str = "synthetic",
     seed: int = 0,
+    controls: list[dict] | None = None,
 ) -> dict[int, dict[str, np.ndarray]]:
-    """Write the cache and return what each frame holds (the reference the tests compare with)."""
+    """Write the cache and return what each frame holds (the reference the tests compare with).
+    `controls`: the manifest's flow-control curves (e.g. CONTROLS); None writes none."""
     manifest = Manifest(
         shot_name=shot_name,
         shot_hash="0" * 64,
@@ -90,6 +112,7 @@ def write_synthetic_cache(
         attributes=CORE_ATTRIBUTES,
         solver={"scheme": "synthetic"},
         objects=OBJECTS,
+        controls=controls,
     )
     writer = CacheWriter(folder, manifest, overwrite=True)
     rng = np.random.default_rng(seed)

@@ -1,4 +1,5 @@
-"""Cache -> USD: one UsdGeom.Points per fluid object, time-sampled by frame.
+"""Cache -> USD: one UsdGeom.Points per fluid object, time-sampled by frame (and the static
+collider meshes and flow-control curves, usd_colliders and usd_controls).
 
 Per sample: points (m), velocities (m/s), widths (= 2 x radius, vertex), ids (int64, stable),
 extent (including the widths) and the shot's vertex primvars. The particle count may change from
@@ -24,10 +25,12 @@ from pipeline.cache import CacheReader, Frame
 from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.export import UsdSpec
 
+from ..controls import ControlCurve, control_curves
 from .fluid import FluidObject, fluid_objects, fluid_selection, frames_to_export, open_cache_of
 from .usd_colliders import author_colliders
+from .usd_controls import author_controls
 from .usd_primvars import PrimvarError, PrimvarPlan, plan_primvars
-from .usd_scene import COLLIDERS, FLUID, define_skeleton, prim_name, set_metrics, set_provenance
+from .usd_scene import COLLIDERS, CONTROLS, FLUID, define_skeleton, prim_name, set_metrics, set_provenance
 
 STAGE = "usd"
 BYTES_PER_POINT = 12 + 12 + 4 + 8  # points, velocities, widths, ids before primvars
@@ -135,9 +138,11 @@ def export_usd(
     shot: LoadedShot | None = None,
     progress=None,
 ) -> dict:
-    """Export the cache's fluid objects (and, given the shot, its colliders); returns the figures."""
+    """Export the cache's fluid objects and control curves (and, given the shot, its colliders);
+    returns the figures."""
     t0 = time.perf_counter()
     m = reader.manifest
+    curves = control_curves(m.controls)  # a malformed entry stops the export before it writes
     frames = frames_to_export(reader, frame_range)
     plans = plan_primvars(spec.primvars, m)
     objects = fluid_objects(reader)
@@ -147,9 +152,9 @@ def export_usd(
     entry = entry_path(out_dir, m.shot_name)
     span = (frames[0], frames[-1])
     if layout == "single":
-        points = _export_single(reader, entry, frames, objects, plans, span, shot, progress)
+        points = _export_single(reader, entry, frames, objects, plans, span, shot, curves, progress)
     else:
-        points = _export_clips(reader, entry, frames, objects, plans, span, shot, progress)
+        points = _export_clips(reader, entry, frames, objects, plans, span, shot, curves, progress)
     wall = time.perf_counter() - t0
     files = [entry, *out_dir.glob(f"{m.shot_name}.*.usdc"), *(out_dir / "clips").glob(f"{m.shot_name}.*.usdc")]
     return {
@@ -158,31 +163,41 @@ def export_usd(
         "frames": len(frames),
         "objects": len(objects),
         "points": points,
+        "controls": len(curves),
         "points_per_s": round(points / wall) if wall > 0 else None,
         "mb": round(sum(p.stat().st_size for p in set(files) if p.exists()) / 2**20, 3),
     }
 
 
-def _finish_root(stage: Usd.Stage, m, layout: str, span: tuple[int, int], shot: LoadedShot | None) -> None:
-    """Metrics, provenance and collider meshes on the entry layer (the stitched one included)."""
+def _finish_root(
+    stage: Usd.Stage,
+    m,
+    layout: str,
+    span: tuple[int, int],
+    shot: LoadedShot | None,
+    curves: list[ControlCurve],
+) -> None:
+    """Metrics, provenance, collider meshes and control curves on the entry layer (the stitched
+    one included): static prims, so the per-frame clips never carry them."""
     set_metrics(stage, m.fps, *span)
     set_provenance(stage.GetRootLayer(), m, layout, span)
     if shot is not None and shot.spec.export.usd.colliders and shot.spec.colliders:
         UsdGeom.Scope.Define(stage, COLLIDERS)
         author_colliders(stage, COLLIDERS, shot)
+    author_controls(stage, CONTROLS, curves)
 
 
-def _export_single(reader, entry, frames, objects, plans, span, shot, progress) -> int:
+def _export_single(reader, entry, frames, objects, plans, span, shot, curves, progress) -> int:
     stage = Usd.Stage.CreateInMemory()
     define_skeleton(stage)
     writers = [PointsWriter(stage, obj, plans) for obj in objects]
     points = _write_frames(writers, reader, frames, progress)
-    _finish_root(stage, reader.manifest, "single", span, shot)
+    _finish_root(stage, reader.manifest, "single", span, shot, curves)
     _export_layer(stage.GetRootLayer(), entry)
     return points
 
 
-def _export_clips(reader, entry, frames, objects, plans, span, shot, progress) -> int:
+def _export_clips(reader, entry, frames, objects, plans, span, shot, curves, progress) -> int:
     m = reader.manifest
     clip_dir = entry.parent / "clips"
     clip_dir.mkdir(exist_ok=True)
@@ -204,7 +219,7 @@ def _export_clips(reader, entry, frames, objects, plans, span, shot, progress) -
     if not UsdUtils.StitchClips(root, clip_files, Sdf.Path(FLUID), float(span[0]), float(span[1])):
         raise RuntimeError(f"UsdUtils.StitchClips failed for {entry}")
     stage = Usd.Stage.Open(root)
-    _finish_root(stage, m, "clips", span, shot)
+    _finish_root(stage, m, "clips", span, shot, curves)
     root.Save()
     return points
 

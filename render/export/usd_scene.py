@@ -3,6 +3,9 @@
     /World            Xform, default prim, kind component
       /fluid          Scope: one UsdGeom.Points per fluid object (value clips anchor here)
       /colliders      Scope: one UsdGeom.Mesh per shot collider
+      /controls       Scope: one UsdGeom.BasisCurves per flow-control curve of the cache manifest
+                      (linear; wrap periodic when closed; tallow:kind, tallow:influence|inner|outer
+                      in m); static; absent when the run had no controls (usd_controls)
 
 Metrics follow the cache: metersPerUnit 1 (SI metres), upAxis Y, timeCodesPerSecond and
 framesPerSecond = the cache's fps, time code = frame number (1001 ...).
@@ -17,6 +20,7 @@ from pipeline.cache import Manifest
 WORLD = "/World"
 FLUID = "/World/fluid"
 COLLIDERS = "/World/colliders"
+CONTROLS = "/World/controls"
 
 
 def prim_name(name: str) -> str:
@@ -47,7 +51,8 @@ def set_provenance(layer: Sdf.Layer, manifest: Manifest, layout: str, frames: tu
         f"tallow particle export of shot {manifest.shot_name}, frames {frames[0]}-{frames[1]} ({layout} layout). "
         "Units: m, kg, s, K (metersPerUnit 1, Y up). Fluid points per object under /World/fluid "
         "(widths = 2 x radius, velocities in m/s, ids stable across frames); collider meshes under "
-        "/World/colliders."
+        "/World/colliders; flow-control curves (BasisCurves, tallow:kind path|contour, ranges "
+        "tallow:influence/inner/outer in m) under /World/controls when the run had any."
     )
     layer.customLayerData = {
         "tallow": {
