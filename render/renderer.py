@@ -13,6 +13,7 @@ from .camera import Camera
 from .gpu import Target
 from .lights import LightRig
 from .passes.colliders import ColliderGeometry, CollidersPass, MeshGeometry, colliders_target
+from .passes.controls import ControlsPass
 from .passes.encode import EncodePass, srgb8_target
 from .passes.flame import FlamePass
 from .passes.normals import NormalsPass, normals_target
@@ -36,6 +37,7 @@ PASS_ORDER = (
     "translucent_shadow_map",
     "shading",
     "flame",
+    "controls",
 )
 
 
@@ -89,6 +91,7 @@ class Renderer:
         self.shading = ShadingPass(gl)
         self.encode = EncodePass(gl)
         self.flame = FlamePass(gl)
+        self.controls = ControlsPass(gl)
         ctx, size = self.ctx, self.size
         self.targets = {
             "depth": depth_target(ctx, size),
@@ -189,6 +192,14 @@ class Renderer:
                     "flame",
                     lambda: self.flame.run(
                         lights.flames, camera, spec, smoothed["depth"], T["colliders"]["depth"], T["beauty"]
+                    ),
+                )
+            if scene.controls and spec.controls.show:
+                self._timed(
+                    t,
+                    "controls",
+                    lambda: self.controls.run(
+                        scene.controls, camera, spec, smoothed["depth"], T["colliders"]["depth"], T["beauty"]
                     ),
                 )
         finally:

@@ -1,5 +1,6 @@
 """One frame's render scene from cache arrays: fluid splats (solid and liquid particles), the
-collider surface (meshes from the shot, or boundary particles), the box that shadow cameras cover."""
+collider surface (meshes from the shot, or boundary particles), the box that shadow cameras cover,
+and the flow-control curves to draw over it (from the cache manifest, when [render.controls] shows them)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import numpy as np
 
 from .anisotropy import yu_turk_ellipsoids
 from .collider_meshes import TriangleMesh
+from .controls import ControlCurve
 from .splat_shapes import interior_mask, render_radii, seed_ellipsoids
 from .splats import SplatSet, empty_splats
 from .tint import melting_points_k, particle_tint
@@ -23,6 +25,8 @@ class SceneFrame:
     surface: SplatSet  # those that can be seen (interior ones culled): depth, shadow and TSM passes
     boundary: SplatSet  # collider particles drawn as an opaque surface (colliders.mode = "particles")
     meshes: list[TriangleMesh] = field(default_factory=list)  # colliders.mode = "mesh"
+    # drawn over the frame (controls.show); guides, not geometry: not in bounds(), cast no shadow
+    controls: list[ControlCurve] = field(default_factory=list)
 
     @property
     def particle_radius(self) -> float:
@@ -79,8 +83,10 @@ def build_scene(
     melt_by_object: dict[int, float] | None = None,
     collider_objects: set[int] | None = None,
     meshes: list[TriangleMesh] = (),
+    controls: list[ControlCurve] = (),
 ) -> SceneFrame:
-    """`arrays`: cache attributes of one frame (at least CACHE_ATTRIBUTES); `spec`: a RenderSpec."""
+    """`arrays`: cache attributes of one frame (at least CACHE_ATTRIBUTES); `spec`: a RenderSpec;
+    `controls`: the cache's control curves (render.controls.control_curves), kept when shown."""
     boundary = arrays["phase"] == BOUNDARY
     fluid_arrays = _subset(arrays, ~boundary)
     fluid = fluid_splats(fluid_arrays, spec, melt_by_object or {})
@@ -92,4 +98,5 @@ def build_scene(
     walls = (
         boundary_splats(_subset(arrays, boundary), spec, collider_objects) if mode == "particles" else empty_splats()
     )
-    return SceneFrame(fluid, surface, walls, list(meshes) if mode == "mesh" else [])
+    shown = list(controls) if spec.controls.show else []
+    return SceneFrame(fluid, surface, walls, list(meshes) if mode == "mesh" else [], shown)

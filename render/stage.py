@@ -19,6 +19,7 @@ from pipeline.cache import CacheError, CacheReader
 from .camera import view_camera
 from .collider_meshes import shot_collider_meshes
 from .context import create_context
+from .controls import control_curves
 from .lights import scene_lights
 from .output import contact_sheet, frame_path, write_exr, write_png
 from .renderer import Renderer
@@ -52,6 +53,7 @@ def render_stage(shot, dirs, options) -> dict:
     log.info("render: GL renderer %s, version %s (%s backend)", gl.renderer, gl.version, gl.backend)
     melt, collider_objects = object_tables(reader.manifest, shot)
     meshes = shot_collider_meshes(shot) if spec.colliders.mode == "mesh" else []
+    controls = control_curves(reader.manifest.controls) if spec.controls.show else []
     lights = scene_lights(spec, getattr(shot.spec, "heat_sources", ()))
     domain = (np.array(shot.spec.domain.min), np.array(shot.spec.domain.max))
     camera = view_camera(spec.camera, spec.resolution, domain)
@@ -64,7 +66,9 @@ def render_stage(shot, dirs, options) -> dict:
             t0 = time.perf_counter()
             arrays = reader.read(frame, CACHE_ATTRIBUTES)
             t_read = time.perf_counter()
-            scene = build_scene(arrays, spec, melt_by_object=melt, collider_objects=collider_objects, meshes=meshes)
+            scene = build_scene(
+                arrays, spec, melt_by_object=melt, collider_objects=collider_objects, meshes=meshes, controls=controls
+            )
             t_scene = time.perf_counter()
             result = renderer.render(scene, camera, lights)
             t_gpu = time.perf_counter()
@@ -121,13 +125,20 @@ def render_arrays(
     melt_by_object=None,
     collider_objects=None,
     meshes=(),
+    controls=(),
     bounds=None,
     renderer: Renderer | None = None,
 ):
     """One frame of cache arrays -> FrameResult, outside the stage (tests, benchmarks).
-    `bounds` frames camera presets and near/far; default: the scene's own box."""
+    `controls`: the manifest's `controls` entries; `bounds` frames camera presets and near/far;
+    default: the scene's own box."""
     scene = build_scene(
-        arrays, spec, melt_by_object=melt_by_object, collider_objects=collider_objects, meshes=list(meshes)
+        arrays,
+        spec,
+        melt_by_object=melt_by_object,
+        collider_objects=collider_objects,
+        meshes=list(meshes),
+        controls=control_curves(list(controls)),
     )
     camera = view_camera(spec.camera, spec.resolution, bounds or scene.bounds())
     renderer = renderer or Renderer(gl, spec)

@@ -149,6 +149,22 @@ class CollidersSpec(_Spec):
     particle_radius_scale: Positive = 1.3  # boundary particles overlap into a closed surface
 
 
+class ControlsSpec(_Spec):
+    """The run's flow-control curves (the cache manifest's `controls`: paths and contours) drawn
+    over the shaded frame as screen-space ribbons with round ends, for previews. Where the fluid or
+    a collider lies in front of a curve (by more than `depth_bias`), that part is drawn at
+    `hidden_opacity`. Colours are written as they are, not scaled by the exposure."""
+
+    show: bool = False
+    width_px: Annotated[float, Field(gt=0, le=64)] = 2.0  # ribbon width in pixels, at any depth
+    path_color: Color = (0.10, 0.80, 1.00)
+    contour_color: Color = (1.00, 0.30, 0.80)
+    hidden_opacity: Annotated[float, Field(ge=0, le=1)] = 0.3  # behind a surface; 0 hides it there
+    # m: a curve this little behind the surface in front still shows fully (curves projected onto a
+    # collider or the wax lie on it, within the smoothed depth's error)
+    depth_bias: NonNegative = 0.002
+
+
 class OutputSpec(_Spec):
     png: bool = True
     exr: bool = False  # EXR with AOVs: beauty, depth, normal, thickness
@@ -172,6 +188,7 @@ class RenderSpec(_Spec):
     shading: ShadingSpec = ShadingSpec()
     translucency: TranslucencySpec = TranslucencySpec()
     colliders: CollidersSpec = CollidersSpec()
+    controls: ControlsSpec = ControlsSpec()
     output: OutputSpec = OutputSpec()
 
     @model_validator(mode="after")

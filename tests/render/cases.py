@@ -130,7 +130,8 @@ def case_spec(name: str, **overrides) -> RenderSpec:
     return RenderSpec.model_validate(raw)
 
 
-def write_case_cache(name: str, folder: Path) -> CacheReader:
+def write_case_cache(name: str, folder: Path, controls: list[dict] | None = None) -> CacheReader:
+    """`controls`: manifest flow-control entries (pipeline/cache/schema.py); None writes none."""
     arrays = CASES[name]()
     manifest = Manifest(
         shot_name=name,
@@ -142,6 +143,7 @@ def write_case_cache(name: str, folder: Path) -> CacheReader:
         attributes=CORE_ATTRIBUTES,
         solver={},
         objects=OBJECTS,
+        controls=controls,
     )
     writer = CacheWriter(folder, manifest, overwrite=True)
     writer.write_frame(1, arrays)
