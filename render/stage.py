@@ -46,6 +46,8 @@ def render_stage(shot, dirs, options) -> dict:
         raise CacheError(f"{dirs.cache}: a cache of shot {reader.manifest.shot_name!r}, not {shot.name!r}")
     # every frame validated before anything is written; a missing or damaged one is bad input, as in export
     frames = reader.require(list(range(options.frames[0], options.frames[1] + 1)))
+    # the manifest's curves too, checked before anything is written (a malformed entry: CacheError)
+    controls = control_curves(reader.manifest.controls) if spec.controls.show else []
     dirs.render.mkdir(parents=True, exist_ok=True)
 
     gl = create_context()
@@ -53,7 +55,6 @@ def render_stage(shot, dirs, options) -> dict:
     log.info("render: GL renderer %s, version %s (%s backend)", gl.renderer, gl.version, gl.backend)
     melt, collider_objects = object_tables(reader.manifest, shot)
     meshes = shot_collider_meshes(shot) if spec.colliders.mode == "mesh" else []
-    controls = control_curves(reader.manifest.controls) if spec.controls.show else []
     lights = scene_lights(spec, getattr(shot.spec, "heat_sources", ()))
     domain = (np.array(shot.spec.domain.min), np.array(shot.spec.domain.max))
     camera = view_camera(spec.camera, spec.resolution, domain)
