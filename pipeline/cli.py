@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="cpu")
 
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
-    b.add_argument("what", choices=["solver", "render", "export", "thread"], help="which benchmark")
+    b.add_argument("what", choices=["solver", "render", "export", "thread", "control"], help="which benchmark")
     b.add_argument("--particles", type=int, default=100_000, help="render/export: particle count")
     b.add_argument(
         "--sizes",
@@ -108,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--shot",
         type=Path,
-        help="thread: the shot, run with its [terms.splitting] and without (default shots/thread.toml)",
+        help="thread: the shot, run with its [terms.splitting] and without (default shots/thread.toml); "
+        "control: with its [terms.path_control] / [terms.shape_control] and without (default shots/candle_path.toml)",
     )
     b.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="auto")
     b.add_argument("--out", type=Path, default=Path("out/bench"))
@@ -314,6 +315,7 @@ def cmd_bench(args) -> int:
         "render": "render.bench",
         "export": "render.export.bench",
         "thread": "pipeline.bench.thread",
+        "control": "pipeline.bench.control",
     }[args.what]
     try:
         mod = importlib.import_module(module)

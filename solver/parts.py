@@ -18,6 +18,8 @@ that is not there compiles nothing):
     density_extra(i, rho) -> f32              ti.func, added to ρ_i of a liquid particle
     after_density()                           python, density known (solid density, μ)
     accel_pair(i, j, rij, r, grad) -> vec3    ti.func, acceleration on liquid i from neighbour j
+    absorption_scale(i) -> f32                ti.func, factor on the heat absorption δ of particle i
+                                              (radiation multiplies every such part's in)
     after_velocity(dt)                        python, after v* = v + a Δt
     end_substep(dt)                           python, after the position update
     dt_limit() -> (seconds, reason)           python, the largest stable step it allows
@@ -83,8 +85,15 @@ class Part:
     def accel_pair(self, i, j, rij, r, grad):  # pragma: no cover - a ti.func where overridden
         raise NotImplementedError
 
+    def absorption_scale(self, i):  # pragma: no cover - a ti.func where overridden
+        raise NotImplementedError
+
     def dt_limit(self) -> tuple[float, str]:
         return float("inf"), self.name
+
+    def manifest_controls(self) -> list[dict]:
+        """The flow-control curves this part steers by, as the cache records them."""
+        return []
 
     @classmethod
     def max_neighbours(cls, params, base: int) -> int:

@@ -190,6 +190,10 @@ class Simulation:
             out |= p.stats()
         return out | {"left_domain": self.left_domain}
 
+    def controls(self) -> list[dict]:
+        """The flow-control curves as the run uses them (the manifest's `controls`)."""
+        return [c for t in self.terms for c in t.manifest_controls()]
+
     def frame_arrays(self) -> dict:
         return self.state.to_numpy()
 
@@ -266,6 +270,7 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
         attributes=sim.attributes(),
         solver=sim.solver_settings(),
         objects=sim.layout.objects,
+        controls=sim.controls(),
     )
     writer = CacheWriter(dirs.cache, manifest, overwrite=options.overwrite, resume=restart is not None)
     if restart is None:

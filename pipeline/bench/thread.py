@@ -16,7 +16,6 @@ length of the two caches frame by frame. A benchmark, never a test: tests check 
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 import time
@@ -27,11 +26,12 @@ import numpy as np
 
 from pipeline.cache import CacheReader
 from pipeline.cache.schema import PHASES
-from pipeline.errors import BadInput
 from pipeline.preflight import preflight
 from pipeline.shot import load_shot
 from pipeline.shot.model import SolverSection
 from pipeline.stages import RunDirs, RunOptions, log, run_stages
+
+from .shot_copy import without_terms
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 SHOT = ROOT / "shots" / "thread.toml"
@@ -136,72 +136,10 @@ def cache_rows(cache_dir: str | Path, gravity=None) -> list[dict]:
 
 
 # ---------------------------------------------------------------- the variant without splitting
-def _toml_key(key: str) -> str:
-    return key if key and all(c.isalnum() or c in "_-" for c in key) else json.dumps(key)
-
-
-def _toml_value(value) -> str:
-    """One TOML value: a JSON string is a TOML basic string; lists and tables are written inline."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return (
-            repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
-        )
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + " }"
-    raise TypeError(f"no TOML form for {type(value).__name__}")
-
-
-def dump_toml(table: dict, prefix: str = "", inline: bool = False) -> str:
-    """A parsed shot (tomllib's dict) written back as TOML: plain keys first, then sub-tables, then
-    arrays of tables; with `inline` (an array-of-tables entry: an object's shape, its overrides)
-    sub-tables are inline, as the shipped shots write them. Comments and layout are lost;
-    `tomllib.loads` gives the same dict back."""
-    block = _is_tables if inline else lambda v: _is_table(v) or _is_tables(v)
-    head = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items() if not block(v)]
-    parts = ["\n".join(head)] if head else []
-    for k, v in table.items():
-        name = f"{prefix}{_toml_key(k)}"
-        if _is_table(v) and not inline:
-            body = dump_toml(v, name + ".").rstrip()
-            parts.append(body if body.startswith("[") else f"[{name}]\n{body}".rstrip())  # no empty [terms]
-        elif _is_tables(v):
-            parts += [f"[[{name}]]\n{dump_toml(item, name + '.', inline=True)}".rstrip() for item in v]
-    return "\n\n".join(parts) + "\n"
-
-
-def _is_table(v) -> bool:
-    return isinstance(v, dict)
-
-
-def _is_tables(v) -> bool:
-    return isinstance(v, list) and bool(v) and all(isinstance(item, dict) for item in v)
-
-
 def without_splitting(shot_path: Path, folder: Path) -> Path:
     """A copy of the shot without its `[terms.splitting]` table, written to `folder`: the same
-    shot at the base resolution. Mesh paths are made absolute (the copy lives elsewhere)."""
-    raw = tomllib.loads(shot_path.read_text())
-    raw.get("terms", {}).pop(SPLIT_TERM, None)
-    for section in ("objects", "colliders"):
-        for item in raw.get(section, []):
-            shape = item.get("shape", {})
-            if shape.get("type") == "mesh" and "path" in shape:
-                shape["path"] = str((shot_path.parent / shape["path"]).resolve())
-    try:
-        text = dump_toml(raw)
-    except TypeError as exc:  # a TOML date or time: no shot key takes one
-        raise BadInput(f"bench thread: {shot_path}: {exc}") from None
-    if tomllib.loads(text) != raw:  # the writer covers what shots use; never run a different shot
-        raise BadInput(f"bench thread: could not write {shot_path} back as TOML without [terms.{SPLIT_TERM}]")
-    out = folder / f"{shot_path.stem}_{NO_SPLIT}.toml"
-    out.write_text(f"# {shot_path} without [terms.{SPLIT_TERM}], written by `tallow bench thread`\n{text}")
-    return out
+    shot at the base resolution."""
+    return without_terms(shot_path, folder, (SPLIT_TERM,), NO_SPLIT, "bench thread")
 
 
 def has_splitting(shot_path: Path) -> bool:

@@ -310,6 +310,24 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
                 else f"at most terms.splitting.max_level = {splitting.max_level}"
             )
             problems.append(ShotProblem(path, f"objects[{k}].split_level", limit, str(obj.split_level)))
+    path_control, shape_control = spec.terms.path_control, spec.terms.shape_control
+    for k, p in enumerate(path_control.paths if path_control is not None else ()):
+        if p.heat is not None and spec.terms.radiation is None:
+            problems.append(
+                ShotProblem(
+                    path, f"terms.path_control.paths[{k}].heat", "[terms.radiation] on (it modulates absorption)"
+                )
+            )
+    for k, c in enumerate(shape_control.contours if shape_control is not None else ()):
+        if c.cooling_rate > 0 and spec.terms.phase_change is None:
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"terms.shape_control.contours[{k}].cooling_rate",
+                    "0 without [terms.phase_change] (cooling sets the melt: phase change does it)",
+                    str(c.cooling_rate),
+                )
+            )
     # solver/assembly.py: the neighbour grid's cell stencil would visit one cell twice
     _, max_h = budget.spacings(spec)
     d = spec.domain

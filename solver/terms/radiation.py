@@ -10,8 +10,9 @@ collider, receives nothing. Absorbed power of a visible particle i from source s
     falloff "kernel":          Q_i = a_i P_s W_spiky(d, r_s) V_i     (eq. 19 as the seed writes
         it, Q_s Δt W per step, made a power density over the particle's volume)
 
-a_i is the material's absorption (the seed's δ). Reads: position, radius, mass, density, object,
-surface_area, surface_normal. Writes: heat_rate.
+a_i is the material's absorption (the seed's δ), times the `absorption_scale` of the parts that have
+one (path control's fig. 17). Reads: position, radius, mass, density, object, surface_area,
+surface_normal. Writes: heat_rate.
 """
 
 import math
@@ -61,12 +62,19 @@ class Radiation(Term):
         self.radius.from_numpy(np.asarray([h.radius for h in src], np.float32))
         self.kernel_falloff.from_numpy(np.asarray([h.falloff == "kernel" for h in src], np.int32))
 
+    def absorption_parts(self) -> list:
+        """Parts that modulate δ per particle (path control's fig. 17), read when the kernel compiles,
+        after the scheme is built."""
+        return [p for p in self.ctx.scheme.parts if p.has("absorption_scale")]
+
     @ti.kernel
     def irradiate(self):
         s, t, m = self.ctx.state, self.budget.tables, self.map
         for i in range(s.n_boundary, s.n):
             q = 0.0
             absorb = t.absorption[s.object[i]]
+            for part in ti.static(self.absorption_parts()):
+                absorb *= part.absorption_scale(i)
             for k in range(self.count):
                 if m.visible(k, s.position[i], s.radius[i]):
                     to_src = m.source[k] - s.position[i]
