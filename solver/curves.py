@@ -19,6 +19,7 @@ from .seeding import load_mesh, signed_distance
 
 PROJECTION_STEPS = 4  # Newton steps on φ: a node a few spacings off a primitive lands within 1e-6 m
 GRADIENT_STEP = 0.1  # of a node spacing: the central-difference step of ∇φ
+DRAWN_QUANTUM = 1e-6  # m: drawn points are rounded to this (far below any particle spacing)
 
 
 @dataclass(frozen=True)
@@ -85,9 +86,9 @@ def build_curve(shot, source, kind: str, default_spacing: float, ranges) -> Cont
     """One curve of the shot as nodes; `ranges(spacing)` gives its ranges in metres."""
     closed = bool(getattr(source, "closed", False))
     spacing = float(source.node_spacing or default_spacing)
-    # float32 first, as USD stores points: an inline polyline and the same one drawn in a .usda give
-    # the same nodes bit for bit
-    drawn = np.asarray(read_polyline(source, shot.path), np.float32).astype(np.float64)
+    # on a micrometre grid: an inline polyline and the same one drawn in a DCC (float32, other units
+    # and axes, under transforms: off by rounding) give the same nodes bit for bit
+    drawn = np.round(read_polyline(source, shot.path) / DRAWN_QUANTUM) * DRAWN_QUANTUM
     pts = resample(drawn, spacing, closed)
     phi = None
     if source.project_onto is not None:

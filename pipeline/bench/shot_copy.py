@@ -1,5 +1,5 @@
-"""A shot written back with one term's table left out: the benchmarks' comparison runs (the same
-shot without splitting, without path control...). Asset paths (meshes, curve files) are made
+"""A shot written back with a change: the benchmarks' comparison runs (the same shot without
+splitting, without flow control) and the tests' reduced variants. Asset paths (meshes, curve files) are made
 absolute, as the copy lives elsewhere; the copy is refused unless it reads back as the same dict."""
 
 from __future__ import annotations
@@ -62,10 +62,19 @@ def _is_tables(v) -> bool:
 def without_terms(shot_path: Path, folder: Path, terms: tuple[str, ...], tag: str, bench: str) -> Path:
     """A copy of the shot without its `[terms.<term>]` tables, written to `folder` as
     `<stem>_<tag>.toml`; `bench` names the command in messages."""
+
+    def drop(raw: dict) -> None:
+        for term in terms:
+            raw.get("terms", {}).pop(term, None)
+
+    return shot_variant(shot_path, folder, tag, bench, drop, "without " + ", ".join(f"[terms.{t}]" for t in terms))
+
+
+def shot_variant(shot_path: Path, folder: Path, tag: str, bench: str, edit, what: str) -> Path:
+    """A copy of the shot with `edit(raw)` applied to its parsed tables, written to `folder` as
+    `<stem>_<tag>.toml`; `what` says what changed (in the copy's first line and in messages)."""
     raw = tomllib.loads(shot_path.read_text())
-    for term in terms:
-        raw.get("terms", {}).pop(term, None)
-    named = ", ".join(f"[terms.{t}]" for t in terms)
+    edit(raw)
     for section in ("objects", "colliders"):
         for item in raw.get(section, []):
             shape = item.get("shape", {})
@@ -81,7 +90,7 @@ def without_terms(shot_path: Path, folder: Path, terms: tuple[str, ...], tag: st
     except TypeError as exc:  # a TOML date or time: no shot key takes one
         raise BadInput(f"{bench}: {shot_path}: {exc}") from None
     if tomllib.loads(text) != raw:  # the writer covers what shots use; never run a different shot
-        raise BadInput(f"{bench}: could not write {shot_path} back as TOML without {named}")
+        raise BadInput(f"{bench}: could not write {shot_path} back as TOML {what}")
     out = folder / f"{shot_path.stem}_{tag}.toml"
-    out.write_text(f"# {shot_path} without {named}, written by `tallow {bench}`\n{text}")
+    out.write_text(f"# {shot_path} {what}, written by `tallow {bench}`\n{text}")
     return out

@@ -315,7 +315,9 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
         if p.heat is not None and spec.terms.radiation is None:
             problems.append(
                 ShotProblem(
-                    path, f"terms.path_control.paths[{k}].heat", "[terms.radiation] on (it modulates absorption)"
+                    path,
+                    f"terms.path_control.paths[{k}].heat",
+                    "a [terms.radiation] table too (`heat` raises the absorption of radiation)",
                 )
             )
     for k, c in enumerate(shape_control.contours if shape_control is not None else ()):

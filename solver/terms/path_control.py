@@ -17,7 +17,11 @@ V_a = x_c − x_k, V̂_b the path's direction at k and θ the angle between V_a 
 Each liquid particle i then takes its control neighbours' forces, falling off with distance (so
 that detail smaller than a control particle's reach survives):
 
-    a_i = Σ_c F_c W(r_ic, h_c) / max(Σ_c W(r_ic, h_c), W(0, h_i))       (c over i and its neighbours)
+    a_i = Σ_c (F_c + C_d r̂_ic) W(r_ic, h_c) / max(Σ_c W(r_ic, h_c), W(0, h_i))   (c over i and its neighbours)
+
+with r̂_ic the direction from i to c and C_d `droplet_attraction` (the seed's "attraction force to
+enhance small droplet formation": the control particles draw their neighbours in, and thin melt
+beads up around them; 0 by default),
 
 added to the velocity after the non-pressure forces (`after_velocity`): the pressure solve that
 follows keeps the steered fluid incompressible.
@@ -113,6 +117,7 @@ class PathControl(Term):
             setattr(self, name, f)
         self.threshold = min(int(round(params.control_fraction * (1 << HASH_BITS))), 1 << HASH_BITS)
         self.seed = int(ctx.shot.spec.shot.seed) & 0x7FFFFFFF
+        self.droplet = float(params.droplet_attraction)
         self.max_a2 = ti.field(ti.f32, ())
         self.force_factor = float(ctx.solver.force_factor)
 
@@ -190,9 +195,14 @@ class PathControl(Term):
                 for q in range(g.first[i], g.end(i)):
                     j = g.neighbors[q]
                     if s.phase[j] == LIQUID and self.is_control(j):
-                        w = k.w(g.offset(s.position[i], s.position[j]).norm(), s.h[j])
+                        rij = g.offset(s.position[i], s.position[j])  # from j to i
+                        r = rij.norm()
+                        w = k.w(r, s.h[j])
                         wsum += w
                         a += s.control_accel[j] * w
+                        if ti.static(self.droplet > 0.0):
+                            if r > 0.0:
+                                a -= self.droplet * w / r * rij
                 a /= ti.max(wsum, k.w(0.0, s.h[i]))
                 ti.atomic_max(self.max_a2[None], a.norm_sqr())
                 s.velocity[i] += a * dt

@@ -8,11 +8,12 @@ import pytest
 CENTRE = 0.01  # the cube's centre on every axis (m)
 
 
-def path_toml(points, **keys) -> str:
+def path_toml(points, control_fraction=0.25, droplet_attraction=0.0, **keys) -> str:
     extra = "".join(f"{k} = {v}\n" for k, v in keys.items())
     return f"""
 [terms.path_control]
-control_fraction = {keys.pop("control_fraction", 0.25)}
+control_fraction = {control_fraction}
+droplet_attraction = {droplet_attraction}
 [[terms.path_control.paths]]
 name = "p"
 points = {[list(p) for p in points]}
@@ -199,3 +200,198 @@ def test_cooling_along_a_contour_takes_the_melt_down_to_setting(cube_shot):
     near = off < 0.0035
     assert (np.abs(t[near] - (melting_c - margin)) < rate * 2e-3 + 0.05).all()
     assert (phase[near] == 0).all() and (phase[off > 0.0045] == 1).all()
+
+
+def test_a_curve_drawn_in_usd_gives_the_cache_of_the_same_polyline_inline(tmp_path):
+    """Units and axes converted (a Z-up, centimetre stage under a translated parent): the nodes, and so
+    every array of every frame, are the inline polyline's bit for bit."""
+    from pxr import Gf, Usd, UsdGeom, Vt
+
+    from pipeline.cache import CacheReader
+    from pipeline.shot import load_shot
+    from pipeline.stages import RunDirs, RunOptions, run_stages
+
+    inline = [(0.001, 0.010, 0.010), (0.010, 0.012, 0.010), (0.019, 0.010, 0.006)]
+    stage = Usd.Stage.CreateNew(str(tmp_path / "drawn.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    parent = UsdGeom.Xform.Define(stage, "/World")
+    parent.AddTranslateOp().Set(Gf.Vec3d(0.5, 0.0, 0.0))  # cm
+    curve = UsdGeom.BasisCurves.Define(stage, "/World/run")
+    curve.CreateTypeAttr(UsdGeom.Tokens.linear)
+    # Y up (x, y, z) is Z up (x, −z, y); in centimetres, less the parent's 0.5 cm along x
+    cm = [(100 * x - 0.5, -100 * z, 100 * y) for x, y, z in inline]
+    curve.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in cm]))
+    curve.CreateCurveVertexCountsAttr([len(cm)])
+    stage.Save()
+
+    caches = {}
+    for name, source in (
+        ("inline", f"points = {[list(p) for p in inline]}"),
+        ("usd", 'file = "drawn.usda"\nprim = "/World/run"'),
+    ):
+        shot_path = tmp_path / f"{name}.toml"
+        shot_path.write_text(
+            CUBE.replace("NAME", name)
+            + f"""
+[terms.path_control]
+[[terms.path_control.paths]]
+name = "run"
+{source}
+influence = 0.01
+heat = {{ gain = 4.0 }}
+"""
+        )
+        shot = load_shot(shot_path)
+        run_stages(shot, RunDirs(tmp_path / name), ["simulate"], RunOptions(frames=shot.spec.shot.frames, arch="cpu"))
+        caches[name] = CacheReader(tmp_path / name / "cache")
+    a, b = caches["inline"], caches["usd"]
+    points = [c["points"] for c in a.manifest.controls]
+    assert points == [c["points"] for c in b.manifest.controls] and len(points[0]) > 2
+    assert a.frames() == b.frames() and len(a.frames()) == 3
+    for f in a.frames():
+        fa, fb = a.read(f), b.read(f)
+        assert fa.keys() == fb.keys()
+        for k in fa:
+            np.testing.assert_array_equal(fa[k], fb[k], err_msg=f"frame {f}, {k}")
+    moved = np.abs(a.read(a.frames()[-1])["velocity"]).max()
+    assert moved > 0  # the path steered something
+
+
+CUBE = """
+[shot]
+name = "NAME"
+frames = [1001, 1003]
+fps = 60
+seed = 4
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.02, 0.02, 0.02]
+walls = "none"
+[[objects]]
+name = "cube"
+material = "paraffin"
+shape = { type = "box", min = [0.004, 0.004, 0.004], max = [0.016, 0.016, 0.016] }
+spacing = 0.002
+temperature_c = 60.0
+phase = "liquid"
+[[heat_sources]]
+name = "lamp"
+position = [0.01, 0.019, 0.01]
+power_w = 5.0
+radius = 0.002
+[solver]
+gravity = [0.0, 0.0, 0.0]
+dt_max = 0.005
+[solver.wcsph]
+sound_speed = 1.0
+[terms.radiation]
+resolution = 32
+[terms.phase_change]
+[render]
+enabled = false
+[export.usd]
+enabled = false
+[export.vdb]
+enabled = false
+"""
+
+
+def first_liquid(sim, until: float, step: float = 0.01) -> np.ndarray:
+    """Positions of the liquid particles in the first step that has any (the run stops there)."""
+    t = 0.0
+    while t < until:
+        t += step
+        sim.advance_to(t, 1)
+        liquid = dynamic(sim, "phase") == 1
+        if liquid.any():
+            return dynamic(sim, "position")[liquid]
+    raise AssertionError(f"nothing melted in {until} s")
+
+
+def test_heat_modulation_makes_melting_begin_at_the_path_start(cube_shot):
+    """Fig. 17: a lamp over the cube's top face melts its middle first; with a path starting at a corner
+    of that face and its `heat` table, the first particles to melt lie within 2 R of that corner."""
+    start, reach = (0.005, 0.0155, 0.005), 0.0025
+    lamp = """
+[[heat_sources]]
+name = "lamp"
+position = [0.01, 0.019, 0.01]
+power_w = 4.0
+radius = 0.002
+[terms.radiation]
+resolution = 64
+[terms.phase_change]
+latent_heat = false
+"""
+    path = path_toml([start, (0.015, 0.0155, 0.005)], influence=reach, attraction=0.0, velocity=0.0)
+    plain = first_liquid(simulation(cube_shot(path + lamp, temperature_c=54.0)), 2.0)
+    assert np.linalg.norm(plain - start, axis=1).min() > 2 * reach  # the middle melts first
+    heated = path + "heat = { gain = 20.0, sigma = 0.002 }\n"
+    first = first_liquid(simulation(cube_shot(heated + lamp, temperature_c=54.0)), 2.0)
+    assert np.linalg.norm(first - start, axis=1).max() <= 2 * reach
+
+
+def test_droplet_attraction_draws_the_neighbours_of_control_particles_in(cube_shot):
+    """With every particle a control particle and no path force in reach, a face particle of the cube
+    has neighbours only inwards: it is pulled in; the centre ones are pulled evenly (nothing net)."""
+    far = [(0.019, 0.019, 0.001), (0.019, 0.019, 0.002)]  # a path out of reach: F_c = 0
+    keys = dict(influence=0.001, control_fraction=1.0, droplet_attraction=2.0, feedback=0.0)
+    shot = cube_shot(path_toml(far, **keys), phase="liquid", temperature_c=60.0)
+    sim = simulation(shot)
+    control_forces(sim)
+    sim.state.velocity.fill(0.0)
+    sim.term("path_control").steer(1.0)
+    a, x = dynamic(sim, "velocity"), dynamic(sim, "position") - CENTRE
+    outer = np.abs(x).max(axis=1) > 0.0045  # the outer layer (particles at ±5 mm)
+    assert ((a[outer] * -x[outer]).sum(axis=1) > 0).all()
+    inner = np.abs(x).max(axis=1) < 0.0015
+    assert np.linalg.norm(a[inner], axis=1).max() < 0.05 * np.linalg.norm(a[outer], axis=1).mean()
+    assert np.linalg.norm(a, axis=1).max() <= 2.0 + 1e-5  # at most C_d: a weighted mean of unit pulls
+
+
+def test_projected_curves_lie_on_the_surface_they_were_drawn_on(cube_shot):
+    """project_onto: nodes moved onto the object's surface (a sphere here, drawn as a straight chord
+    1 mm outside it), resampled evenly, with the surface normal under each node."""
+    from solver.curves import build_curve
+    from solver.seeding import signed_distance
+
+    shot = cube_shot(
+        path_toml([(0.003, 0.017, 0.01), (0.017, 0.017, 0.01)], project_onto='"ball"', node_spacing=0.001)
+        + """
+[[colliders]]
+name = "ball"
+shape = { type = "sphere", center = [0.01, 0.01, 0.01], radius = 0.006 }
+""",
+        phase="liquid",
+        temperature_c=60.0,
+    )
+    source = shot.spec.terms.path_control.paths[0]
+    curve = build_curve(shot, source, "path", 0.002, lambda spacing: {"influence": 4 * spacing})
+    ball = shot.spec.colliders[0].shape
+    assert np.abs(signed_distance(ball, curve.nodes)).max() < 1e-6
+    gaps = np.linalg.norm(np.diff(curve.nodes, axis=0), axis=1)
+    assert len(curve.nodes) > 10 and gaps.max() < 1.2e-3 and gaps.min() > 0.8e-3
+    radial = (curve.nodes - 0.01) / np.linalg.norm(curve.nodes - 0.01, axis=1, keepdims=True)
+    np.testing.assert_allclose(curve.normals, radial, atol=1e-3)
+    assert curve.ranges == {"influence": 0.004}
+
+
+def test_the_control_force_falls_off_with_the_distance_to_the_control_particles(cube_shot):
+    """A few control particles (5 %), all pushed alike: the others feel a fraction, by the kernel
+    weight of the control particles near them over W(0): at most the full force, less the farther."""
+    w_v = 1.0
+    keys = dict(influence=1.0, attraction=0.0, velocity=w_v, feedback=0.0, control_fraction=0.05)
+    sim = simulation(cube_shot(path_toml(X_AXIS, **keys), phase="liquid", temperature_c=60.0))
+    f = control_forces(sim)
+    control = np.linalg.norm(f, axis=1) > 0
+    assert 3 <= control.sum() <= 25
+    sim.state.velocity.fill(0.0)
+    sim.term("path_control").steer(1.0)
+    a = np.linalg.norm(dynamic(sim, "velocity"), axis=1)
+    np.testing.assert_allclose(a[control], w_v, rtol=1e-3)  # a control particle moves with its own force
+    others = ~control
+    assert a[others].max() <= w_v * (1 + 1e-5)
+    assert (a[others] == 0).sum() > 0.2 * others.sum()  # out of every control particle's reach
+    reached = others & (a > 0)
+    assert a[reached].mean() < 0.6 * w_v  # a fraction, not the full force

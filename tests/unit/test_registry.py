@@ -41,12 +41,15 @@ def test_hook_order_follows_the_declared_phases():
 
     order = [n for n, _ in selected_classes(reversed(list(TERMS)))]
     # heat first (seed fig. 10), solids move before the ghost boundary is read, XSPH after the forces
-    # (seed fig. 9), splitting last (on the moved particles)
+    # (seed fig. 9), splitting last (on the moved particles); flow control with the heat terms (its
+    # cooling and absorption feed the heat budget; its forces come after the velocity update anyway)
     assert order == [
         "radiation",
         "emission",
         "conduction",
         "phase_change",
+        "path_control",
+        "shape_control",
         "elasticity",
         "ghost",
         "viscosity",

@@ -65,6 +65,10 @@ class PathControlParams(Spec):
 
     # share of the dynamic particles sampled as control particles at the start (seeded, reproducible)
     control_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.25
+    # m/s²: control particles draw their liquid neighbours towards themselves, a cohesion that beads
+    # thin melt into droplets (seed §3.5: "we also utilize the attraction force to enhance small
+    # droplet formation"); 0: off
+    droplet_attraction: Annotated[float, Field(ge=0.0, le=1.0e4)] = 0.0
     paths: Annotated[tuple[PathSpec, ...], Field(min_length=1)]
 
     @model_validator(mode="after")
