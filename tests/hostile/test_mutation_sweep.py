@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import math
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -88,6 +89,7 @@ def test_unmutated_shots_survive_the_round_trip(tmp_path, monkeypatch, capsys):
     """The sweep's TOML writer loses nothing: a shipped shot written back out is the same shot, and
     check passes it (so every refusal above is the mutation's doing)."""
     monkeypatch.chdir(tmp_path)
+    shutil.copytree(SHOTS[0].path.parent / "curves", tmp_path / "curves")  # the curve files shots name
     for s in SHOTS:
         path = tmp_path / s.path.name
         path.write_text(dump_toml(s.raw))
