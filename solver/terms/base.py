@@ -6,6 +6,8 @@ its phase, roles, fields, services and cache attributes, and implements only the
 
 from __future__ import annotations
 
+import math
+
 from ..parts import Part
 
 
@@ -15,3 +17,12 @@ class Term(Part):
     def __init__(self, params, ctx):
         self.params = params
         self.ctx = ctx
+
+
+def acceleration_step(ctx, max_accel_sq: float, name: str) -> tuple[float, str]:
+    """The step limit of a term that adds an acceleration outside the pair sums (flow control), as
+    the schemes limit theirs: dt ≤ force_factor √(spacing / max |a|), from the last substep's max |a|²."""
+    a = math.sqrt(max(float(max_accel_sq), 0.0))
+    if a <= 0.0:
+        return float("inf"), name
+    return float(ctx.solver.force_factor) * math.sqrt(ctx.min_spacing / a), name

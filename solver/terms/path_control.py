@@ -34,8 +34,6 @@ Stable step: dt ≤ force_factor √(spacing / max |a_i|) ("path_control").
 Reads: position, velocity, accel, h, phase, id. Writes: velocity, control_accel.
 """
 
-import math
-
 import numpy as np
 import taichi as ti
 
@@ -44,7 +42,7 @@ from pipeline.shot.terms.control import PathControlParams
 from ..curves import build_curve
 from ..parts import Phase
 from ..state import LIQUID
-from .base import Term
+from .base import Term, acceleration_step
 
 HASH_BITS = 24  # the control draw compares this many bits of the id's hash with the fraction
 
@@ -119,7 +117,6 @@ class PathControl(Term):
         self.seed = int(ctx.shot.spec.shot.seed) & 0x7FFFFFFF
         self.droplet = float(params.droplet_attraction)
         self.max_a2 = ti.field(ti.f32, ())
-        self.force_factor = float(ctx.solver.force_factor)
 
     def manifest_controls(self) -> list[dict]:
         return [c.manifest_entry() for c in self.curves]
@@ -212,7 +209,4 @@ class PathControl(Term):
         self.steer(dt)
 
     def dt_limit(self) -> tuple[float, str]:
-        a = math.sqrt(max(float(self.max_a2[None]), 0.0))
-        if a <= 0.0:
-            return float("inf"), self.name
-        return self.force_factor * math.sqrt(self.ctx.min_spacing / a), self.name
+        return acceleration_step(self.ctx, self.max_a2[None], self.name)

@@ -22,8 +22,6 @@ Stable step: dt ≤ force_factor √(spacing / max |a_i|) ("shape_control").
 Reads: position, phase, mass, object, temperature. Writes: velocity, heat_rate.
 """
 
-import math
-
 import numpy as np
 import taichi as ti
 
@@ -33,7 +31,7 @@ from ..curves import build_curve, repulsion_directions
 from ..parts import Phase
 from ..services.heat_budget import HeatBudget
 from ..state import LIQUID, SOLID
-from .base import Term
+from .base import Term, acceleration_step
 from .path_control import falloff
 
 INNER_DEFAULT = 2.0  # h₁ in node spacings when the contour leaves it unset
@@ -84,7 +82,6 @@ class ShapeControl(Term):
         self.ranges.from_numpy(np.asarray(rows, np.float32))
         self.cools = any(c.cooling_rate > 0 for c in params.contours)
         self.max_a2 = ti.field(ti.f32, ())
-        self.force_factor = float(ctx.solver.force_factor)
 
     def manifest_controls(self) -> list[dict]:
         return [c.manifest_entry() for c in self.curves]
@@ -134,7 +131,4 @@ class ShapeControl(Term):
         self.steer(dt)
 
     def dt_limit(self) -> tuple[float, str]:
-        a = math.sqrt(max(float(self.max_a2[None]), 0.0))
-        if a <= 0.0:
-            return float("inf"), self.name
-        return self.force_factor * math.sqrt(self.ctx.min_spacing / a), self.name
+        return acceleration_step(self.ctx, self.max_a2[None], self.name)

@@ -19,6 +19,13 @@ from ..base import PositiveFloat, Spec, Vec3
 CURVE_SUFFIXES = (".usda", ".usdc", ".usd", ".obj")
 
 
+def unique_names(model, curves, what: str):
+    names = [c.name for c in curves]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{what} with unique names")
+    return model
+
+
 class CurveSource(Spec):
     """Where a curve comes from, and how it becomes nodes."""
 
@@ -73,10 +80,7 @@ class PathControlParams(Spec):
 
     @model_validator(mode="after")
     def _names(self):
-        names = [p.name for p in self.paths]
-        if len(set(names)) != len(names):
-            raise ValueError("paths with unique names")
-        return self
+        return unique_names(self, self.paths, "paths")
 
 
 class ContourSpec(CurveSource):
@@ -110,7 +114,4 @@ class ShapeControlParams(Spec):
 
     @model_validator(mode="after")
     def _names(self):
-        names = [c.name for c in self.contours]
-        if len(set(names)) != len(names):
-            raise ValueError("contours with unique names")
-        return self
+        return unique_names(self, self.contours, "contours")
