@@ -30,6 +30,7 @@ def tallow_cmd():
 CUBE_SHOT = """
 [shot]
 name = "cube"
+{shot_keys}
 [domain]
 min = [0.0, 0.0, 0.0]
 max = [0.02, 0.02, 0.02]
@@ -54,9 +55,18 @@ def cube_shot(tmp_path):
     """A 6x6x6 paraffin cube without walls or gravity, plus `extra` TOML (terms, sources)."""
     from pipeline.shot import load_shot
 
-    def make(extra: str = "", temperature_c: float = 40.0, phase: str = "solid", sound_speed: float = 1.0e-6):
+    def make(
+        extra: str = "",
+        temperature_c: float = 40.0,
+        phase: str = "solid",
+        sound_speed: float = 1.0e-6,
+        shot_keys: str = "",
+    ):
         path = tmp_path / "cube.toml"
-        path.write_text(CUBE_SHOT.format(temperature_c=temperature_c, phase=phase, sound_speed=sound_speed) + extra)
+        path.write_text(
+            CUBE_SHOT.format(temperature_c=temperature_c, phase=phase, sound_speed=sound_speed, shot_keys=shot_keys)
+            + extra
+        )
         return load_shot(path)
 
     return make

@@ -202,13 +202,12 @@ def test_cooling_along_a_contour_takes_the_melt_down_to_setting(cube_shot):
     assert (phase[near] == 0).all() and (phase[off > 0.0045] == 1).all()
 
 
-def test_a_curve_drawn_in_usd_gives_the_cache_of_the_same_polyline_inline(tmp_path):
+def test_a_curve_drawn_in_usd_gives_the_cache_of_the_same_polyline_inline(tmp_path, cube_shot):
     """Units and axes converted (a Z-up, centimetre stage under a translated parent): the nodes, and so
     every array of every frame, are the inline polyline's bit for bit."""
     from pxr import Gf, Usd, UsdGeom, Vt
 
     from pipeline.cache import CacheReader
-    from pipeline.shot import load_shot
     from pipeline.stages import RunDirs, RunOptions, run_stages
 
     inline = [(0.001, 0.010, 0.010), (0.010, 0.012, 0.010), (0.019, 0.010, 0.006)]
@@ -230,10 +229,7 @@ def test_a_curve_drawn_in_usd_gives_the_cache_of_the_same_polyline_inline(tmp_pa
         ("inline", f"points = {[list(p) for p in inline]}"),
         ("usd", 'file = "drawn.usda"\nprim = "/World/run"'),
     ):
-        shot_path = tmp_path / f"{name}.toml"
-        shot_path.write_text(
-            CUBE.replace("NAME", name)
-            + f"""
+        path_table = f"""
 [terms.path_control]
 [[terms.path_control.paths]]
 name = "run"
@@ -241,8 +237,13 @@ name = "run"
 influence = 0.01
 heat = {{ gain = 4.0 }}
 """
+        shot = cube_shot(
+            path_table + HEATED_CUBE,
+            temperature_c=60.0,
+            phase="liquid",
+            sound_speed=1.0,
+            shot_keys="frames = [1001, 1003]\nfps = 60\nseed = 4",
         )
-        shot = load_shot(shot_path)
         run_stages(shot, RunDirs(tmp_path / name), ["simulate"], RunOptions(frames=shot.spec.shot.frames, arch="cpu"))
         caches[name] = CacheReader(tmp_path / name / "cache")
     a, b = caches["inline"], caches["usd"]
@@ -258,33 +259,12 @@ heat = {{ gain = 4.0 }}
     assert moved > 0  # the path steered something
 
 
-CUBE = """
-[shot]
-name = "NAME"
-frames = [1001, 1003]
-fps = 60
-seed = 4
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.02, 0.02, 0.02]
-walls = "none"
-[[objects]]
-name = "cube"
-material = "paraffin"
-shape = { type = "box", min = [0.004, 0.004, 0.004], max = [0.016, 0.016, 0.016] }
-spacing = 0.002
-temperature_c = 60.0
-phase = "liquid"
+HEATED_CUBE = """
 [[heat_sources]]
 name = "lamp"
 position = [0.01, 0.019, 0.01]
 power_w = 5.0
 radius = 0.002
-[solver]
-gravity = [0.0, 0.0, 0.0]
-dt_max = 0.005
-[solver.wcsph]
-sound_speed = 1.0
 [terms.radiation]
 resolution = 32
 [terms.phase_change]
