@@ -330,6 +330,16 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
                     str(c.cooling_rate),
                 )
             )
+        phase_change = spec.terms.phase_change
+        if c.cooling_rate > 0 and phase_change is not None and c.set_margin_k <= phase_change.set_below:
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"terms.shape_control.contours[{k}].set_margin_k",
+                    f"more than terms.phase_change.set_below = {phase_change.set_below} K (the melt sets only below it)",
+                    str(c.set_margin_k),
+                )
+            )
     # solver/assembly.py: the neighbour grid's cell stencil would visit one cell twice
     _, max_h = budget.spacings(spec)
     d = spec.domain

@@ -2,7 +2,9 @@
 solver/services/heat_budget.py for h(T)):
 
     solid  → liquid   when h ≥ L      (the particle has absorbed its latent heat L·m at T_m)
-    liquid → solid    when h < 0      (it has released it: the seed's dissipation sets flows)
+    liquid → solid    when h < −c ΔT_set  (it has released it and cooled `set_below` = ΔT_set kelvin
+                      under T_m: a hysteresis band, so a particle held at T_m does not flip phase
+                      every step, with or without latent heat)
     liquid → vapour   when T ≥ T_flash: the particle leaves the simulation (state.compact keeps
                       the arrays dense and the survivors' ids); its mass and enthalpy are counted
 
@@ -16,6 +18,7 @@ Reads: enthalpy, temperature, phase, object, mass. Writes: phase, velocity, norm
 particles), and removes evaporated particles.
 """
 
+import numpy as np
 import taichi as ti
 
 from pipeline.shot.terms.phase_change import PhaseChangeParams
@@ -49,6 +52,10 @@ class PhaseChange(Term):
         self.removed_energy = 0.0  # J of enthalpy the vapour took away
         self.melted = ti.field(ti.i32, ())
         self.solidified = ti.field(ti.i32, ())
+        self.set_below = float(params.set_below)
+        gravity = np.asarray(ctx.gravity, np.float64)
+        up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
+        self.up = ti.math.vec3(*up.tolist())
 
     @ti.kernel
     def transitions(self):
@@ -68,7 +75,7 @@ class PhaseChange(Term):
                     ti.atomic_add(self.changed[None], 1)
                     ti.atomic_add(self.melted[None], 1)
             elif s.phase[i] == LIQUID:
-                if h < 0.0:
+                if h < -self.set_below * ti.cast(t.specific_heat[o], ti.f64):
                     s.phase[i] = SOLID
                     s.velocity[i] = ti.math.vec3(0.0)
                     ti.atomic_add(self.changed[None], 1)
@@ -80,25 +87,46 @@ class PhaseChange(Term):
                         ti.atomic_add(self.vapour_mass[None], ti.cast(s.mass[i], ti.f64))
                         ti.atomic_add(self.vapour_energy[None], ti.cast(s.mass[i], ti.f64) * h)
 
+    @ti.func
+    def colour_gradient(self, i: ti.i32, which: ti.template()) -> ti.math.vec3:
+        """Σ (h − r)² r̂ over the neighbours of i that `which` admits: 0 own object's solids,
+        1 any solid or collider, 2 any particle."""
+        s, g = self.ctx.state, self.ctx.grid
+        acc = ti.math.vec3(0.0)
+        hi = s.h[i]
+        for p in range(g.first[i], g.end(i)):
+            j = g.neighbors[p]
+            admit = True
+            if ti.static(which == 0):
+                admit = s.phase[j] == SOLID and s.object[j] == s.object[i]
+            elif ti.static(which == 1):
+                admit = s.phase[j] != LIQUID
+            if admit:
+                rij = g.offset(s.position[i], s.position[j])
+                r = rij.norm()
+                if r > 0.0 and r < hi:
+                    acc += (hi - r) ** 2 * rij / r
+        return acc
+
     @ti.kernel
     def solid_normals(self):
-        """Outward colour-field normal of each solid particle from its own object's solids
-        (the device twin of layout.solid_normals, for particles that have just set)."""
-        s, g = self.ctx.state, self.ctx.grid
+        """Outward colour-field normal of each solid particle from its own object's solids (the
+        device twin of layout.solid_normals). A particle that set with none of those around it
+        takes the normal of the solids or colliders it touches, else of whatever particles are
+        near, else points against gravity: every solid particle has a normal for the contact and
+        ghost-velocity terms."""
+        s = self.ctx.state
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == SOLID:
-                acc = ti.math.vec3(0.0)
-                hi = s.h[i]
-                for p in range(g.first[i], g.end(i)):
-                    j = g.neighbors[p]
-                    if s.phase[j] == SOLID and s.object[j] == s.object[i]:
-                        rij = g.offset(s.position[i], s.position[j])
-                        r = rij.norm()
-                        if r > 0.0 and r < hi:
-                            acc += (hi - r) ** 2 * rij / r
-                nrm = ti.math.vec3(0.0)
-                if acc.norm() > 1e-12 * hi * hi:
+                tiny = 1e-12 * s.h[i] * s.h[i]
+                acc = self.colour_gradient(i, 0)
+                if acc.norm() <= tiny:
+                    acc = self.colour_gradient(i, 1)
+                if acc.norm() <= tiny:
+                    acc = self.colour_gradient(i, 2)
+                nrm = self.up
+                if acc.norm() > tiny:
                     nrm = acc / acc.norm()
                 s.normal[i] = nrm
 

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
+from pydantic import Field
+
 from ..base import Spec
 
 
@@ -11,3 +15,6 @@ class PhaseChangeParams(Spec):
 
     latent_heat: bool = True  # false: the seed's model (switch phase at T_m, no latent heat)
     evaporate: bool = True  # remove liquid particles that reach the flash point
+    # K: a liquid sets once this far below the melting point. The hysteresis band that keeps a
+    # particle at T_m from flipping phase every step (the seed's model has no latent heat to do it).
+    set_below: Annotated[float, Field(ge=0.0, le=50.0)] = 0.5
