@@ -70,7 +70,7 @@ def build_layout(shot: LoadedShot) -> Layout:
         dyn.append(
             dict(
                 position=pts,
-                velocity=np.broadcast_to(obj.velocity, pts.shape),
+                velocity=np.asarray(obj.velocity) + np.cross(obj.angular_velocity, pts - pts.mean(axis=0)),
                 mass=mass,
                 h=h,
                 radius=s / 2,

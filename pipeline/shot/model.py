@@ -110,6 +110,7 @@ class ObjectSpec(Spec):
     temperature_c: Celsius = 20.0
     phase: Literal["auto", "solid", "liquid"] = "auto"  # auto: by temperature vs melting point
     velocity: Vec3 = (0.0, 0.0, 0.0)
+    angular_velocity: Vec3 = (0.0, 0.0, 0.0)  # rad/s, a rigid spin about the object's centroid
     # seeded as if split this many times (seed eqs. 26-27: finer spacing, lighter, smaller kernel);
     # needs [terms.splitting], at most its max_level
     split_level: Annotated[int, Field(ge=0, le=6)] = 0

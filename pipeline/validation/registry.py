@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import flow, heat, splitting, stability
+from . import flow, heat, splitting, stability, walls
 from .common import CaseResult
 
 
@@ -37,6 +37,9 @@ CASES: dict[str, Case] = {
     "poiseuille": Case(flow.poiseuille, quick=True),
     "dambreak": Case(flow.dambreak, quick=True),
     "stickiness": Case(flow.stickiness, quick=True),
+    # walls and rotation
+    "film_flow": Case(walls.film_flow, quick=True),
+    "spinning_blob": Case(walls.spinning_blob, quick=True),
     # heat
     "gaussian_conduction": Case(heat.gaussian_conduction, quick=True),
     "stefan": Case(heat.stefan, quick=True),

@@ -12,7 +12,9 @@
 3. Each solid particle takes the density (hence pressure) of its nearest liquid particle, making
    the pressure continuous across the boundary (no penetration, no separation).
 4. Ghost velocity of solid particles, seed eq. 16:  v_ghost = v_N^solid + α v_T^liquid, with the
-   normal from the solid's colour field and α the collider's friction (or the term's default).
+   normal from the solid's colour field and α the collider's friction (or the term's default),
+   after the velocity update, for XSPH (as in the seed). Viscosity applies the same α per pair
+   (viscosity.py wall_map), which makes α = 0 exact no-slip at the solid's surface.
 
 Reads: position, velocity, mass, density, phase, object, normal. Writes: density and
 pressure of solid particles, ghost_velocity, nearest_liquid.
@@ -94,7 +96,6 @@ class GhostSph(Term):
 
     def after_density(self):
         self._nearest()
-        self._ghost_velocity()  # the force pass (viscosity) reads ghost velocities too
 
     @ti.func
     def nearest_liquid(self, j: ti.i32) -> ti.i32:

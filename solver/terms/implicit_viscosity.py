@@ -15,9 +15,10 @@ system is symmetric positive definite:
     fast with it, 0.3 % with the Morris wall block)
 
 A solid neighbour j (collider, wall, unmelted solid) carries m_i, ρ_i, μ_i and enters with its
-velocity known (moved to the right-hand side): its ghost velocity with the ghost term on (seed
-eq. 16), else the solid's velocity with Morris et al.'s no-slip extrapolation factor
-β = min(β_max, 1 + d_wall / d_i) on the pair, as the explicit term does.
+velocity v_s known (moved to the right-hand side), through the explicit term's wall map M
+(v_ij = M (v_i − v_s): Morris et al.'s no-slip extrapolation β = min(β_max, 1 + d_wall / d_i),
+its tangential part scaled by 1 − α under the ghost term; viscosity.py). B_ij M stays symmetric
+positive semi-definite because the wall block B_ij is isotropic.
 
 CG starts from v*; its first residual is Δt m_i a_i(v*), the explicit viscous force. It stops at
 |r| ≤ tolerance · |m v*| (plus an absolute floor) or max_iterations (then the run goes on with
@@ -69,7 +70,7 @@ class ImplicitViscosity(ExplicitViscosity):
     # ------------------------------------------------------------ the operator
     @ti.func
     def pair(self, i: ti.i32, j: ti.i32):
-        """(B_ij, β_ij, wall velocity, is_solid) of one neighbour pair."""
+        """(B_ij, the solid's velocity, is_solid) of one neighbour pair; a solid's B_ij holds the wall map."""
         s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
         rij = g.offset(s.position[i], s.position[j])
         r = rij.norm()
@@ -87,16 +88,11 @@ class ImplicitViscosity(ExplicitViscosity):
             if not solid:
                 n = rij / ti.max(r, 1e-12)
                 B = (5.0 * (mu_i + mu_j) * c) * n.outer_product(n)  # 2(d+2) μ̄ c r̂r̂ᵀ, d = 3
-        beta = 1.0
         vw = ti.math.vec3(0.0)
         if solid:
-            vw = self.neighbour_velocity(j)
-            if ti.static(not self.has_ghost):
-                d_i = rij.dot(s.normal[j]) - s.depth[j]
-                beta = self.beta_max
-                if d_i > 0.0:
-                    beta = ti.min(self.beta_max, 1.0 + s.depth[j] / d_i)
-        return B, beta, vw, solid
+            vw = s.velocity[j]
+            B = B @ self.wall_map(i, j, rij)  # B is isotropic here: the product stays symmetric
+        return B, vw, solid
 
     @ti.kernel
     def start(self, dt: ti.f32, forward: ti.template()) -> ti.f64:
@@ -112,10 +108,10 @@ class ImplicitViscosity(ExplicitViscosity):
                 vi = s.velocity[i]
                 for p in range(g.first[i], g.end(i)):
                     j = g.neighbors[p]
-                    B, beta, vw, solid = self.pair(i, j)
+                    B, vw, solid = self.pair(i, j)
                     if solid:
-                        res += beta * (B @ (vw - vi))
-                        D += dt * beta * B
+                        res += B @ (vw - vi)
+                        D += dt * B
                     else:
                         res -= B @ (vi - s.velocity[j])
                         D += dt * B
@@ -157,9 +153,9 @@ class ImplicitViscosity(ExplicitViscosity):
                 out = s.mass[i] * pi
                 for p in range(g.first[i], g.end(i)):
                     j = g.neighbors[p]
-                    B, beta_w, vw, solid = self.pair(i, j)
+                    B, vw, solid = self.pair(i, j)
                     if solid:
-                        out += dt * beta_w * (B @ pi)
+                        out += dt * (B @ pi)
                     else:
                         out += dt * (B @ (pi - self.p[j]))
             self.ap[i] = out

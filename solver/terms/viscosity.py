@@ -4,18 +4,32 @@
 
 or, with `laplacian = "morris"` (Morris, Fox & Zhu 1997), the consistent first-derivative form
 
-    a_i = Σ_j m_j (μ_i + μ_j) / (ρ_i ρ_j) · (r_ij · ∇W_ij) / (|r_ij|² + 0.01 h²) · (v_i − v_j).
+    a_i = Σ_j m_j (μ_i + μ_j) / (ρ_i ρ_j) · (r_ij · ∇W_ij) / (|r_ij|² + 0.01 h²) · (v_i − v_j),
+
+or, with `laplacian = "weiler"` (the explicit step of Weiler et al. 2018's operator), the pair
+force along r_ij, which conserves angular momentum (a rigid rotation feels no viscosity; the
+other two brake it, pair by pair, along v_i − v_j):
+
+    a_i = 2(d+2) Σ_j m_j μ̄_ij / (ρ_i ρ_j) · ((v_i − v_j) · r_ij) / (|r_ij|² + 0.01 h²) · ∇W_ij.
 
 μ_i comes from the material's μ(T) table (seed fig. 11) or the term's `viscosity` override.
-Solid neighbours (colliders, unmelted solid) enter with the ghost velocity when the ghost term
-is on (seed eq. 16: α = 0 no-slip, α = 1 free slip). Otherwise the wall is no-slip at its surface
-by Morris et al.'s extrapolation: v_ij = β (v_i − v_wall), β = min(β_max, 1 + d_wall / d_i), with d
-the distances of the solid particle and of i from the solid's surface (a wall velocity imposed at
-the solid particles themselves would put the no-slip plane half a spacing inside the wall).
-Reads: position, velocity, mass, density, temperature, object. Writes: mu (per particle).
+Solid neighbours (colliders, walls, unmelted solid) are no-slip at the solid's surface by Morris
+et al.'s extrapolation: the pair's relative velocity is v_ij = β (v_i − v_s), β = min(β_max, 1 +
+d_s / d_i), with d the distances of the solid particle and of i from the solid's surface (a wall
+velocity imposed at the solid particles themselves would put the no-slip plane half a spacing
+inside the wall, and the wall slips). With the ghost term on, the wall's friction α of seed
+eq. 16 (α = 0 no-slip, α = 1 free slip) scales the tangential part and the normal part is the
+solid's own, so that α = 0 is exact no-slip at the surface and α = 1 exerts no shear:
+
+    v_ij = (1 − α) β (I − n nᵀ)(v_i − v_s) + n nᵀ (v_i − v_s).
+
+The per-solid ghost velocity of eq. 16 itself (from the nearest liquid particle) enters XSPH only,
+as in the seed; in viscosity the pair's own liquid particle stands in for the nearest one.
+Reads: position, velocity, mass, density, temperature, object, normal, depth. Writes: mu (per particle).
 Stable step: dt ≤ f ρ h² / μ (explicit diffusion limit).
 """
 
+import numpy as np
 import taichi as ti
 
 from pipeline.shot.terms.viscosity import ViscosityParams
@@ -41,9 +55,16 @@ class ExplicitViscosity(Term):
         self.has_override = params.viscosity is not None
         self.override = float(params.viscosity) if self.has_override else 0.0
         self.morris = params.operator == "morris"
+        self.weiler = params.operator == "weiler"
         self.viscous_factor = ctx.solver.viscous_factor
-        self.ghost_velocity = ghost_velocity
-        self.has_ghost = ghost_velocity is not None  # the ghost term's field, or None
+        self.has_ghost = ghost_velocity is not None  # the ghost term is on: walls take its friction α
+        if self.has_ghost:
+            from .ghost import friction_by_object
+
+            self.friction = ti.field(ti.f32, len(ctx.objects))
+            self.friction.from_numpy(
+                np.asarray(friction_by_object(ctx, ctx.shot.spec.terms.ghost.friction), np.float32)
+            )
         self.mu_max = ti.field(ti.f32, ())
         self.beta_max = float(params.wall_beta_max)
 
@@ -65,13 +86,20 @@ class ExplicitViscosity(Term):
         self.update_mu()
 
     @ti.func
-    def neighbour_velocity(self, j: ti.i32) -> ti.math.vec3:
+    def wall_map(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3) -> ti.math.mat3:
+        """M with v_ij = M (v_i − v_s) for liquid i and solid neighbour j: Morris et al.'s no-slip
+        extrapolation β, its tangential part scaled by 1 − α under the ghost term (docstring)."""
         s = self.ctx.state
-        vj = s.velocity[j]
+        d_i = rij.dot(s.normal[j]) - s.depth[j]
+        beta = self.beta_max
+        if d_i > 0.0:
+            beta = ti.min(self.beta_max, 1.0 + s.depth[j] / d_i)
+        eye = ti.Matrix.identity(ti.f32, 3)
+        m = beta * eye
         if ti.static(self.has_ghost):
-            if s.phase[j] != LIQUID:
-                vj = self.ghost_velocity[j]
-        return vj
+            normal_part = s.normal[j].outer_product(s.normal[j])
+            m = (1.0 - self.friction[s.object[j]]) * beta * (eye - normal_part) + normal_part
+        return m
 
     @ti.func
     def accel_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32, grad: ti.math.vec3) -> ti.math.vec3:
@@ -92,18 +120,17 @@ class ExplicitViscosity(Term):
         if s.phase[j] != LIQUID:  # ghost solids carry the liquid particle's mass and density
             m_j = self.tables.ghost_mass(i)
             rho_j = rho_i
-        vij = s.velocity[i] - self.neighbour_velocity(j)
-        if ti.static(not self.has_ghost):
-            if s.phase[j] != LIQUID:
-                d_i = self.ctx.grid.offset(s.position[i], s.position[j]).dot(s.normal[j]) - s.depth[j]
-                beta = self.beta_max
-                if d_i > 0.0:
-                    beta = ti.min(self.beta_max, 1.0 + s.depth[j] / d_i)
-                vij *= beta
+        vij = s.velocity[i] - s.velocity[j]
+        if s.phase[j] != LIQUID:
+            vij = self.wall_map(i, j, rij) @ vij
         a = ti.math.vec3(0.0)
-        if ti.static(self.morris):
+        if ti.static(self.morris or self.weiler):
             h = 0.5 * (s.h[i] + s.h[j])
-            a = m_j * (mu_i + mu_j) / (rho_i * rho_j) * rij.dot(grad) / (r * r + 0.01 * h * h) * vij
+            c = m_j * (mu_i + mu_j) / (rho_i * rho_j) / (r * r + 0.01 * h * h)
+            a = c * rij.dot(grad) * vij
+            if ti.static(self.weiler):
+                if s.phase[j] == LIQUID:  # walls keep the Morris form (see implicit_viscosity.py)
+                    a = 5.0 * c * vij.dot(rij) * grad  # 2(d+2) μ̄ = 5 (μ_i + μ_j), d = 3
         else:
             lap = k.laplacian_sym(r, s.h[i], s.h[j])
             a = -(0.5 * (mu_i + mu_j)) / rho_i * (m_j / rho_j) * vij * lap

@@ -15,9 +15,9 @@ class ViscosityParams(Spec):
     dt exceeds the explicit diffusion limit."""
 
     method: Literal["explicit", "implicit", "auto"] = "explicit"
-    # explicit: seed eq. 9 kernel Laplacian (default) or Morris et al. 1997; implicit/auto: "morris"
-    # (default) or "weiler" (Weiler et al. 2018: conserves angular momentum, but 25 % weak in shear on
-    # a lattice-seeded fluid at support 2 spacings, see docs/validation.md, poiseuille_implicit)
+    # explicit: seed eq. 9 kernel Laplacian (default), Morris et al. 1997 or Weiler et al. 2018;
+    # implicit/auto: "morris" (default) or "weiler". Weiler conserves angular momentum, but is 25 %
+    # weak in shear on a lattice-seeded fluid at support 2 spacings (docs/validation.md)
     laplacian: Literal["mcg03", "morris", "weiler"] | None = None
     viscosity: PositiveFloat | None = None  # Pa s; overrides the material table when set
     wall_beta_max: Annotated[float, Field(ge=1.0, le=4.0)] = 2.0  # Morris 1997 no-slip extrapolation cap
@@ -26,8 +26,6 @@ class ViscosityParams(Spec):
 
     @model_validator(mode="after")
     def _laplacian(self) -> ViscosityParams:
-        if self.method == "explicit" and self.laplacian == "weiler":
-            raise ValueError('laplacian "mcg03" or "morris" with method "explicit" ("weiler" is implicit only)')
         if self.method != "explicit" and self.laplacian == "mcg03":
             raise ValueError('laplacian "weiler" or "morris" with an implicit method')
         return self

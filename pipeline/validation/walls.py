@@ -1,0 +1,165 @@
+"""Wall and viscosity validation cases (docs/validation.md): the Nusselt film down an inclined
+plate (no-slip at the plate, a free surface on top) and a viscous blob spinning in zero gravity
+(the viscosity operator keeps its angular momentum). Each is built as a shot and run through the
+normal solver path.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .common import CaseResult, G, _liquid, _simulation
+
+FILM_TOLERANCE = 0.03
+SPIN_TOLERANCE = 0.01
+# the plate is no-slip through the ghost term at α = 0; β_max 4 lets the extrapolation reach the
+# second wall layer (d_s = 1.5 spacings under a particle half a spacing above the plate)
+FILM_TERMS = """[terms.ghost]
+friction = 0.0
+[terms.viscosity]
+laplacian = "morris"
+wall_beta_max = 4.0
+"""
+
+
+# ---------------------------------------------------------------- Nusselt film
+def film_reference(y, delta: float, nu: float, theta_deg: float):
+    """Steady film of thickness δ on a plate inclined at θ: u(y) = g sinθ (δ y − y²/2) / ν."""
+    return G * math.sin(math.radians(theta_deg)) * (delta * y - y * y / 2.0) / nu
+
+
+def film_shot(layers: int, terms: str, delta: float, nu: float, theta_deg: float, scheme: str) -> str:
+    s = delta / layers
+    lx, lz = 8 * s, 6 * s
+    gx, gy = G * math.sin(math.radians(theta_deg)), -G * math.cos(math.radians(theta_deg))
+    u_max = gx * delta**2 / (2 * nu)
+    # Morris et al. 1997: c² ≥ max(U², ν U / δ, g δ) / 0.01 keeps the density within about 1 %
+    sound_speed = math.sqrt(max(u_max**2, nu * u_max / delta, abs(gy) * delta) / 0.01)
+    return f"""
+[shot]
+name = "film_flow"
+frames = [1, 100]
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [{lx}, {3 * delta}, {lz}]
+periodic = [true, false, true]
+open_top = true
+[[objects]]
+name = "film"
+material = "water"
+shape = {{ type = "box", min = [0.0, 0.0, 0.0], max = [{lx}, {delta}, {lz}] }}
+spacing = {s}
+phase = "liquid"
+material_overrides = {{ viscosity_table = [[20.0, {nu * 1000.0}]] }}
+[solver]
+scheme = "{scheme}"
+kernel = "cubic"
+gravity = [{gx}, {gy}, 0.0]
+dt_max = 1.0
+[solver.wcsph]
+sound_speed = {sound_speed}
+{terms}"""
+
+
+def film_flow(
+    quick: bool,
+    arch: str,
+    terms: str = FILM_TERMS,
+    scheme: str = "wcsph",
+    layers: tuple[int, ...] | None = None,
+    nu: float = 1e-4,
+) -> CaseResult:
+    """Nusselt film, δ = 1 mm, θ = 30°, ν = 1e-4 m²/s (a warm wax), periodic along the flow: the steady
+    profile (after 3 δ²/ν) within 3 % relative L2 at the finest resolution, the error falling with refinement."""
+    delta, theta = 1e-3, 30.0
+    layers = layers or ((8, 12) if quick else (8, 12, 16, 24))
+    t0 = time.perf_counter()
+    errors, particles = {}, 0
+    for n in layers:
+        sim = _simulation(film_shot(n, terms, delta, nu, theta, scheme), arch)
+        sim.advance_to(3.0 * delta**2 / nu, 1)
+        liq = _liquid(sim)
+        y, u = liq["position"][:, 1].astype(np.float64), liq["velocity"][:, 0].astype(np.float64)
+        ref = film_reference(y, delta, nu, theta)
+        errors[n] = float(np.linalg.norm(u - ref) / np.linalg.norm(ref))
+        particles = sim.state.n_dynamic
+    finest = errors[layers[-1]]
+    falling = all(errors[a] > errors[b] for a, b in zip(layers, layers[1:]))
+    return CaseResult(
+        "film_flow",
+        "relative L2 of the steady u(y) at the finest resolution (and falling with refinement)",
+        finest,
+        FILM_TOLERANCE,
+        finest <= FILM_TOLERANCE and falling,
+        particles,
+        round(time.perf_counter() - t0, 2),
+        {
+            "error_by_layers": {str(k): round(v, 5) for k, v in errors.items()},
+            "falling": falling,
+            "scheme": scheme,
+            "nu": nu,
+        },
+    )
+
+
+# ---------------------------------------------------------------- spinning blob
+def spin_shot(spacing: float, viscosity: str, omega: float) -> str:
+    return f"""
+[shot]
+name = "spinning_blob"
+frames = [1, 100]
+[domain]
+min = [-0.02, -0.02, -0.02]
+max = [0.02, 0.02, 0.02]
+walls = "none"
+[[objects]]
+name = "blob"
+material = "water"
+shape = {{ type = "sphere", center = [0.0, 0.0, 0.0], radius = 0.004 }}
+spacing = {spacing}
+phase = "liquid"
+angular_velocity = [0.0, {omega}, 0.0]
+material_overrides = {{ viscosity_table = [[20.0, 0.16]] }}
+[solver]
+gravity = [0.0, 0.0, 0.0]
+dt_max = 1.0
+[solver.wcsph]
+sound_speed = 0.2
+clamp_negative = false
+[terms.viscosity]
+{viscosity}
+"""
+
+
+def angular_momentum(liq: dict, mass: float) -> np.ndarray:
+    x = liq["position"].astype(np.float64)
+    v = liq["velocity"].astype(np.float64)
+    return mass * np.cross(x - x.mean(0), v - v.mean(0)).sum(0)
+
+
+def spinning_blob(quick: bool, arch: str, viscosity: str = 'laplacian = "weiler"\n') -> CaseResult:
+    """A viscous sphere (R = 4 mm, ν = 1.6e-4 m²/s: R²/ν = 0.1 s) spinning rigidly at 2 rad/s in zero
+    gravity, held by the tension of unclamped pressure: |L(1 s) − L(0)| / |L(0)| ≤ 1 %."""
+    spacing = 8e-4 if quick else 5e-4
+    t0 = time.perf_counter()
+    sim = _simulation(spin_shot(spacing, viscosity, omega=2.0), arch)
+    mass = float(sim.state.mass.to_numpy()[sim.state.n_boundary])
+    l0 = angular_momentum(_liquid(sim), mass)
+    kept = {}
+    for t in (0.25, 0.5, 1.0):
+        sim.advance_to(t, 1)
+        kept[t] = float(angular_momentum(_liquid(sim), mass) @ l0 / (l0 @ l0))
+    err = abs(kept[1.0] - 1.0)
+    return CaseResult(
+        "spinning_blob",
+        "|L(1 s) - L(0)| / |L(0)|",
+        err,
+        SPIN_TOLERANCE,
+        err <= SPIN_TOLERANCE,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {"kept": {f"t={k:g}": round(v, 5) for k, v in kept.items()}, "viscosity": viscosity.strip()},
+    )

@@ -1,0 +1,30 @@
+"""Wall and viscosity validation (docs/validation.md, "Walls and rotation"), through the shot -> solver
+path: the Nusselt film's no-slip plate and free surface, and the angular momentum of a spinning blob."""
+
+import pytest
+
+from pipeline.validation import walls
+
+
+@pytest.mark.parametrize(
+    "viscosity",
+    ['laplacian = "weiler"\n', 'method = "implicit"\nlaplacian = "weiler"\n'],
+    ids=["explicit-weiler", "implicit-weiler"],
+)
+def test_a_spinning_blob_keeps_its_angular_momentum(viscosity):
+    result = walls.spinning_blob(quick=True, arch="cpu", viscosity=viscosity)
+    assert result.passed, result.details
+
+
+def test_the_pairwise_laplacians_brake_a_rigid_spin():
+    """Morris et al.'s form acts along v_i − v_j: a rigid rotation loses most of its spin within the
+    viscous time R²/ν = 0.1 s. This is why it is not the operator for a spinning melt."""
+    result = walls.spinning_blob(quick=True, arch="cpu", viscosity='laplacian = "morris"\n')
+    assert result.details["kept"]["t=0.25"] < 0.5, result.details
+
+
+def test_the_film_is_no_slip_at_the_plate_and_converges():
+    """Nusselt film through the ghost term at α = 0: within 3 % at the finest quick resolution, the
+    error falling from 8 to 12 layers."""
+    result = walls.film_flow(quick=True, arch="cpu")
+    assert result.passed, result.details
