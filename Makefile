@@ -4,9 +4,14 @@ VENV   ?= .venv
 DEMO_SHOT ?= shots/candle.toml
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+# Blender as a Python module, the USD client the suite imports stages with (tests/export/test_blender_client.py).
+# Its own environment: the bpy wheel pins numpy<2, the project needs numpy>=2. bpy is built for CPython 3.11.
+BLENDER_VENV ?= .venv-blender
+BPY_VERSION  := 4.5.18
+BLENDER_STAMP := $(BLENDER_VENV)/.installed
 APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb
 
-.PHONY: help setup system venv demo test test-fast lint format bench clean
+.PHONY: help setup system venv blender demo test test-fast lint format bench clean
 
 help:
 	@echo "make demo   - set up (first time) and run the default shot end to end -> out/<shot>/"
@@ -15,9 +20,10 @@ help:
 	@echo "make format - ruff format and the safe ruff fixes"
 	@echo "make test-fast - unit and architecture tests (under 3 minutes)"
 	@echo "make bench  - solver benchmark (tables + plots in out/bench/)"
-	@echo "make setup  - system packages (when root on Debian) + virtual environment"
+	@echo "make setup  - system packages (when root on Debian) + virtual environment + Blender client"
+	@echo "make blender - Blender $(BPY_VERSION) as a Python module in $(BLENDER_VENV)/ (the USD client test)"
 
-setup: system venv
+setup: system venv blender
 
 # Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export.
 system:
@@ -35,6 +41,14 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'
 	@touch $(STAMP)
+
+blender: $(BLENDER_STAMP)
+
+$(BLENDER_STAMP):
+	$(PYTHON) -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/python -m pip install -q --upgrade pip
+	$(BLENDER_VENV)/bin/python -m pip install -q bpy==$(BPY_VERSION)
+	@touch $(BLENDER_STAMP)
 
 demo: setup
 	$(VENV)/bin/tallow run $(DEMO_SHOT) --overwrite
@@ -58,4 +72,4 @@ bench: setup
 	$(VENV)/bin/tallow bench solver
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) $(BLENDER_VENV) out .pytest_cache .hypothesis

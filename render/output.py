@@ -37,12 +37,14 @@ def write_png(path: Path, rgb: np.ndarray) -> Path:
 
 
 def write_exr(path: Path, aovs: dict[str, np.ndarray]) -> Path:
-    """Channels: R G B (beauty, linear), Z (eye depth m, 0 = no fluid), N.X N.Y N.Z (view-space
-    normal), thickness (m). ZIP compressed, float32, scanline."""
+    """Channels: R G B (beauty, linear), A (1 where wax or a collider covers the pixel, 0 on the
+    background: the colour there is the shot's background, not premultiplied), Z (eye depth m,
+    0 = no fluid), N.X N.Y N.Z (view-space normal), thickness (m). ZIP compressed, float32, scanline."""
     import OpenEXR
 
+    rgba = np.concatenate([aovs["beauty"], aovs["alpha"][..., None]], axis=-1)
     channels = {
-        "RGB": np.ascontiguousarray(aovs["beauty"], dtype=np.float32),
+        "RGBA": np.ascontiguousarray(rgba, dtype=np.float32),
         "Z": np.ascontiguousarray(aovs["depth"], dtype=np.float32),
         "thickness": np.ascontiguousarray(aovs["thickness"], dtype=np.float32),
     }

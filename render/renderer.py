@@ -57,10 +57,14 @@ class FrameResult:
         return self.encode().read("srgb")[..., :3]
 
     def aovs(self) -> dict[str, np.ndarray]:
-        """beauty (linear RGB), depth (smoothed eye depth, 0 = none), normal (view space), thickness."""
+        """beauty (linear RGB), alpha (coverage by wax or colliders), depth (smoothed eye depth,
+        0 = none), normal (view space), thickness."""
+        depth = self.targets["smoothed"].read("depth")
+        covered = (depth > 0) | (self.targets["colliders"].read("depth") > 0)  # as the shading pass decides
         return {
             "beauty": self.beauty(),
-            "depth": self.targets["smoothed"].read("depth"),
+            "alpha": covered.astype(np.float32),
+            "depth": depth,
             "normal": self.targets["normals"].read("normal")[..., :3],
             "thickness": upsample(self.targets["thickness"].read("thickness"), self.targets["beauty"].size),
         }

@@ -5,6 +5,12 @@ layout = "auto"            # auto | single | clips
 single_max_mb = 1024       # auto: one .usdc up to this estimated size, value clips above
 primvars = ["temperature", "temperature_c", "phase", "split_level"]
 colliders = true           # collider meshes rebuilt from [[colliders]] shapes
+volume = true              # a UsdVol.Volume referencing the VDB stage's files (when [export.vdb] is on)
+surface = true             # a time-sampled triangle mesh of the density field (marching cubes)
+surface_iso = 0.45         # the surface's density level, as a fraction of the particles' rest density
+surface_smoothing = 10     # Taubin smoothing passes on the surface (0: the raw marching-cubes mesh)
+surface_files = []         # also write the surface per frame as "obj" and/or "ply" under usd/surface/
+scene = true               # the render camera, lights (render lights, heat sources) and the wax material
 
 [export.vdb]
 voxel_size = 0.004         # m; default: the finest object spacing
@@ -42,6 +48,19 @@ class UsdSpec(_Spec):
     # auto layout: a single time-sampled .usdc while its estimated size stays below this, clips above
     single_max_mb: Annotated[float, Field(gt=0)] = 1024.0
     colliders: bool = True
+    volume: bool = True  # UsdVol.Volume with the VDB stage's files (when that stage is on)
+    surface: bool = True
+    # density level of the surface as a fraction of the rest density m / (2 r)^3: the splat's profile
+    # falls through 0.45 of it where the enclosed volume matches the particles' (docs/method.md)
+    surface_iso: Annotated[float, Field(gt=0, lt=1)] = 0.45
+    surface_smoothing: Annotated[int, Field(ge=0, le=200)] = 10  # Taubin passes (volume-preserving)
+    surface_files: tuple[Literal["obj", "ply"], ...] = ()
+    scene: bool = True  # camera, lights and material from the shot's [render] and [[heat_sources]]
+
+    @field_validator("surface_files")
+    @classmethod
+    def _files_once(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        return _unique(v)
 
     @field_validator("primvars")
     @classmethod

@@ -2,7 +2,8 @@
 collider meshes and flow-control curves, usd_colliders and usd_controls).
 
 Per sample: points (m), velocities (m/s), widths (= 2 x radius, vertex), ids (int64, stable),
-extent (including the widths) and the shot's vertex primvars. The particle count may change from
+primvars:id (the same ids as int32: DCCs such as Blender drop the ids attribute but import int
+primvars as point attributes), extent (including the widths) and the shot's vertex primvars. The particle count may change from
 frame to frame (splitting, evaporation); each sample carries its own arrays and ids.
 
 Two layouts, one entry point `usd/<shot>.usdc`:
@@ -22,6 +23,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdUtils, Vt
 
 from pipeline.cache import CacheReader, Frame
+from pipeline.errors import RunFailure
 from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.export import UsdSpec
 
@@ -31,9 +33,13 @@ from .usd_colliders import author_colliders
 from .usd_controls import author_controls
 from .usd_primvars import PrimvarError, PrimvarPlan, plan_primvars
 from .usd_scene import COLLIDERS, CONTROLS, FLUID, define_skeleton, prim_name, set_metrics, set_provenance
+from .usd_shot import FieldFigures, FieldPlan, author_fields, author_view
+from .vdb_volume import default_voxel_size
 
 STAGE = "usd"
-BYTES_PER_POINT = 12 + 12 + 4 + 8  # points, velocities, widths, ids before primvars
+BYTES_PER_POINT = 12 + 12 + 4 + 8 + 4  # points, velocities, widths, ids, primvars:id before primvars
+ID_PRIMVAR = "id"
+INT32_MAX = np.iinfo(np.int32).max
 
 
 class PointsWriter:
@@ -51,6 +57,8 @@ class PointsWriter:
         self.points.CreateIdsAttr().SetDocumentation("stable particle id; split particles get new ids")
         self.points.CreateExtentAttr()
         api = UsdGeom.PrimvarsAPI(prim)
+        self.id_primvar = api.CreatePrimvar(ID_PRIMVAR, Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex)
+        self.id_primvar.GetAttr().SetDocumentation("the stable particle ids as int32, for DCCs that drop `ids`")
         self.primvars = []
         for plan in plans:
             primvar = api.CreatePrimvar(plan.name, plan.type_name, UsdGeom.Tokens.vertex)
@@ -71,7 +79,11 @@ class PointsWriter:
         g.GetPointsAttr().Set(points, t)
         g.GetWidthsAttr().Set(widths, t)
         g.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pick("velocity"), dtype=np.float32)), t)
-        g.GetIdsAttr().Set(Vt.Int64Array.FromNumpy(np.ascontiguousarray(pick("id"), dtype=np.int64)), t)
+        ids = np.ascontiguousarray(pick("id"), dtype=np.int64)
+        if len(ids) and int(ids.max()) > INT32_MAX:
+            raise RunFailure(f"frame {int(t)}: particle id {int(ids.max())} does not fit primvars:id (int32)")
+        g.GetIdsAttr().Set(Vt.Int64Array.FromNumpy(ids), t)
+        self.id_primvar.Set(Vt.IntArray.FromNumpy(ids.astype(np.int32)), t)
         extent = UsdGeom.Points.ComputeExtent(points, widths) if len(points) else Vt.Vec3fArray(2)
         g.GetExtentAttr().Set(extent, t)
         for primvar, plan in self.primvars:
@@ -107,6 +119,10 @@ def _clear_outputs(out_dir: Path, shot_name: str) -> None:
     if clips.is_dir():
         for p in clips.glob(f"{shot_name}.*.usdc"):
             p.unlink()
+    surface = out_dir / "surface"
+    if surface.is_dir():
+        for p in [*surface.glob(f"{shot_name}.*.obj"), *surface.glob(f"{shot_name}.*.ply")]:
+            p.unlink()
 
 
 def _export_layer(layer: Sdf.Layer, path: Path) -> None:
@@ -137,27 +153,31 @@ def export_usd(
     frame_range: tuple[int, int] | None = None,
     shot: LoadedShot | None = None,
     progress=None,
+    fields: FieldPlan | None = None,
 ) -> dict:
-    """Export the cache's fluid objects and control curves (and, given the shot, its colliders);
-    returns the figures."""
+    """Export the cache's fluid objects and control curves (and, given the shot, its colliders,
+    camera, lights and material; given `fields`, the volume and the surface); returns the figures."""
     t0 = time.perf_counter()
     m = reader.manifest
     curves = control_curves(m.controls)  # a malformed entry stops the export before it writes
     frames = frames_to_export(reader, frame_range)
-    plans = plan_primvars(spec.primvars, m)
+    plans = [p for p in plan_primvars(spec.primvars, m) if p.name != ID_PRIMVAR]  # written always, as int32
     objects = fluid_objects(reader)
     layout = choose_layout(spec, reader, frames, plans)
     out_dir.mkdir(parents=True, exist_ok=True)
     _clear_outputs(out_dir, m.shot_name)
     entry = entry_path(out_dir, m.shot_name)
     span = (frames[0], frames[-1])
+    extra = _Extras(shot, fields, frames)
     if layout == "single":
-        points = _export_single(reader, entry, frames, objects, plans, span, shot, curves, progress)
+        points = _export_single(reader, entry, frames, objects, plans, span, extra, curves, progress)
     else:
-        points = _export_clips(reader, entry, frames, objects, plans, span, shot, curves, progress)
+        points = _export_clips(reader, entry, frames, objects, plans, span, extra, curves, progress)
     wall = time.perf_counter() - t0
     files = [entry, *out_dir.glob(f"{m.shot_name}.*.usdc"), *(out_dir / "clips").glob(f"{m.shot_name}.*.usdc")]
+    files += extra.figures.files
     return {
+        **extra.figures.as_dict(),
         "layout": layout,
         "entry": str(entry),
         "frames": len(frames),
@@ -169,35 +189,51 @@ def export_usd(
     }
 
 
+class _Extras:
+    """The entry layer's prims beyond the points: the shot's colliders and view, the fields."""
+
+    def __init__(self, shot: LoadedShot | None, fields: FieldPlan | None, frames: list[int]):
+        self.shot, self.fields, self.frames = shot, fields, frames
+        self.figures = FieldFigures()
+
+
 def _finish_root(
     stage: Usd.Stage,
-    m,
+    reader: CacheReader,
     layout: str,
     span: tuple[int, int],
-    shot: LoadedShot | None,
+    extra: _Extras,
     curves: list[ControlCurve],
+    usd_dir: Path,
+    progress,
 ) -> None:
-    """Metrics, provenance, collider meshes and control curves on the entry layer (the stitched
-    one included): static prims, so the per-frame clips never carry them."""
+    """Metrics, provenance, collider meshes, control curves, the volume and surface, camera, lights
+    and material on the entry layer (the stitched one included), so the per-frame clips carry the
+    points only."""
+    m, shot = reader.manifest, extra.shot
     set_metrics(stage, m.fps, *span)
     set_provenance(stage.GetRootLayer(), m, layout, span)
     if shot is not None and shot.spec.export.usd.colliders and shot.spec.colliders:
         UsdGeom.Scope.Define(stage, COLLIDERS)
         author_colliders(stage, COLLIDERS, shot)
     author_controls(stage, CONTROLS, curves)
+    if extra.fields is not None and extra.fields.wanted:
+        extra.figures = author_fields(stage, reader, extra.frames, extra.fields, usd_dir, progress)
+    if shot is not None and shot.spec.export.usd.scene:
+        author_view(stage, shot)
 
 
-def _export_single(reader, entry, frames, objects, plans, span, shot, curves, progress) -> int:
+def _export_single(reader, entry, frames, objects, plans, span, extra, curves, progress) -> int:
     stage = Usd.Stage.CreateInMemory()
     define_skeleton(stage)
     writers = [PointsWriter(stage, obj, plans) for obj in objects]
     points = _write_frames(writers, reader, frames, progress)
-    _finish_root(stage, reader.manifest, "single", span, shot, curves)
+    _finish_root(stage, reader, "single", span, extra, curves, entry.parent, progress)
     _export_layer(stage.GetRootLayer(), entry)
     return points
 
 
-def _export_clips(reader, entry, frames, objects, plans, span, shot, curves, progress) -> int:
+def _export_clips(reader, entry, frames, objects, plans, span, extra, curves, progress) -> int:
     m = reader.manifest
     clip_dir = entry.parent / "clips"
     clip_dir.mkdir(exist_ok=True)
@@ -219,7 +255,7 @@ def _export_clips(reader, entry, frames, objects, plans, span, shot, curves, pro
     if not UsdUtils.StitchClips(root, clip_files, Sdf.Path(FLUID), float(span[0]), float(span[1])):
         raise RuntimeError(f"UsdUtils.StitchClips failed for {entry}")
     stage = Usd.Stage.Open(root)
-    _finish_root(stage, m, "clips", span, shot, curves)
+    _finish_root(stage, reader, "clips", span, extra, curves, entry.parent, progress)
     root.Save()
     return points
 
@@ -237,6 +273,24 @@ def usd_stage(shot: LoadedShot, dirs, options) -> dict:
     """The `usd` stage: the run's cache -> dirs.usd, frames options.frames."""
     reader = open_cache_of(shot.name, dirs.cache)
     try:
-        return export_usd(reader, dirs.usd, shot.spec.export.usd, options.frames, shot, options.progress)
+        return export_usd(
+            reader, dirs.usd, shot.spec.export.usd, options.frames, shot, options.progress, field_plan(shot, dirs)
+        )
     except PrimvarError as exc:  # the shot asks for a primvar this cache cannot give: bad input
         raise ShotError([ShotProblem(shot.path, "export.usd.primvars", str(exc).split(": ", 1)[-1])]) from None
+
+
+def field_plan(shot: LoadedShot, dirs) -> FieldPlan:
+    """The volume and surface the shot asks for. The volume names the VDB stage's files by the paths
+    that stage writes (vdb_volume.frame_path), whether or not it has run yet."""
+    usd, vdb = shot.spec.export.usd, shot.spec.export.vdb
+    return FieldPlan(
+        voxel_size=default_voxel_size(shot),
+        volume_grids=tuple(vdb.grids) if (usd.volume and vdb.enabled) else (),
+        vdb_dir=dirs.vdb,
+        surface=usd.surface,
+        surface_iso=usd.surface_iso,
+        surface_smoothing=usd.surface_smoothing,
+        surface_files=tuple(usd.surface_files),
+        color=tuple(shot.spec.render.shading.solid_color),
+    )

@@ -6,6 +6,13 @@
       /controls       Scope: one UsdGeom.BasisCurves per flow-control curve of the cache manifest
                       (linear; wrap periodic when closed; tallow:kind, tallow:influence|inner|outer
                       in m); static; absent when the run had no controls (usd_controls)
+      /volume         Scope: one UsdVol.Volume for the shot's fluid, OpenVDBAsset fields density,
+                      temperature, vel whose filePath (../vdb/<shot>.<frame>.vdb) is time-sampled
+                      (usd_volume); absent when the VDB stage or [export.usd].volume is off
+      /surface        Scope: one UsdGeom.Mesh, the wax surface per frame (normals, primvars:temperature)
+      /camera         UsdGeom.Camera: the render's view camera
+      /lights         Scope: the key light (DistantLight), render lights and heat sources (SphereLight)
+      /looks/wax      UsdShade.Material (UsdPreviewSurface), bound to the points and the surface
 
 Metrics follow the cache: metersPerUnit 1 (SI metres), upAxis Y, timeCodesPerSecond and
 framesPerSecond = the cache's fps, time code = frame number (1001 ...).
@@ -21,6 +28,11 @@ WORLD = "/World"
 FLUID = "/World/fluid"
 COLLIDERS = "/World/colliders"
 CONTROLS = "/World/controls"
+VOLUME = "/World/volume"
+SURFACE = "/World/surface"
+CAMERA = "/World/camera"
+LIGHTS = "/World/lights"
+LOOKS = "/World/looks"
 
 
 def prim_name(name: str) -> str:
@@ -52,7 +64,9 @@ def set_provenance(layer: Sdf.Layer, manifest: Manifest, layout: str, frames: tu
         "Units: m, kg, s, K (metersPerUnit 1, Y up). Fluid points per object under /World/fluid "
         "(widths = 2 x radius, velocities in m/s, ids stable across frames); collider meshes under "
         "/World/colliders; flow-control curves (BasisCurves, tallow:kind path|contour, ranges "
-        "tallow:influence/inner/outer in m) under /World/controls when the run had any."
+        "tallow:influence/inner/outer in m) under /World/controls when the run had any; the VDB frames "
+        "(UsdVol.Volume) under /World/volume, the wax surface mesh under /World/surface, the render camera "
+        "/World/camera, lights under /World/lights and the wax material /World/looks/wax when the shot has them."
     )
     layer.customLayerData = {
         "tallow": {

@@ -83,10 +83,12 @@ def test_stage_writes_frames_aovs_and_contact_sheet(tmp_path, caplog):
 
     with OpenEXR.File(str(dirs.render / "stage_test.1001.exr")) as f:
         channels = f.channels()
-        assert {"RGB", "Z", "N.X", "N.Y", "N.Z", "thickness"} <= set(channels)
-        rgb, z, thickness = channels["RGB"].pixels, channels["Z"].pixels, channels["thickness"].pixels
-    assert rgb.shape == (64, 96, 3) and z.shape == (64, 96)
+        assert {"RGBA", "Z", "N.X", "N.Y", "N.Z", "thickness"} <= set(channels)
+        rgba, z, thickness = channels["RGBA"].pixels, channels["Z"].pixels, channels["thickness"].pixels
+    assert rgba.shape == (64, 96, 4) and z.shape == (64, 96)
     covered = z > 0
+    alpha = rgba[..., 3]
+    assert set(np.unique(alpha)) <= {0.0, 1.0} and (alpha[covered] == 1).all() and (alpha == 0).any()
     # the thickness buffer is half size: silhouette pixels may round either way
     assert covered.any() and (thickness[covered] > 0).mean() > 0.8 and (thickness[~covered] == 0).mean() > 0.8
 

@@ -1,0 +1,131 @@
+"""The full USD stage of a small real shot: points, the VDB volume, the wax surface, camera, lights
+and material, checked through usd-core (and every registered validator) against the cache."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+import trimesh
+from pxr import Usd, UsdGeom, UsdLux, UsdShade, UsdVol
+
+from pipeline.cache import CacheReader
+from render.export.fluid import fluid_selection
+from render.export.surface import particle_volume
+
+from .conftest import has_pyopenvdb, validation_errors
+from .scene_shot import FRAMES, small_candle_toml, tallow
+
+SURFACE_VOLUME_TOLERANCE = 0.05  # the issue's bar: enclosed volume within 5 % of N x particle volume
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """(shot file, run folder, the export's figures) of the small candle, simulated and exported once."""
+    folder = tmp_path_factory.mktemp("small_candle")
+    shot = folder / "candle.toml"
+    shot.write_text(small_candle_toml())
+    out = folder / "run"
+    sim = tallow("run", shot, "--out", out, "--stages", "simulate")
+    assert sim.returncode == 0, sim.stderr[-2000:]
+    stages = "usd,vdb" if has_pyopenvdb() else "usd"
+    exp = tallow("export", shot, "--out", out, "--stages", stages)
+    assert exp.returncode == 0, exp.stderr[-2000:]
+    return shot, out, json.loads(exp.stdout)["stages"]
+
+
+def frames():
+    return list(range(FRAMES[0], FRAMES[1] + 1))
+
+
+def fluid_arrays(out, frame):
+    reader = CacheReader(out / "cache")
+    with reader.frame(frame) as fr:
+        sel = fluid_selection(fr)
+        return {k: np.array(fr[k][sel]) for k in ("id", "position", "radius", "h", "temperature")}
+
+
+def test_the_surface_encloses_the_particles_volume(run):
+    _, out, figures = run
+    stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/surface/candle"))
+    assert mesh.GetPointsAttr().GetTimeSamples() == frames()
+    for f in frames():
+        points = np.array(mesh.GetPointsAttr().Get(f))
+        faces = np.array(mesh.GetFaceVertexIndicesAttr().Get(f)).reshape(-1, 3)
+        assert set(mesh.GetFaceVertexCountsAttr().Get(f)) == {3}
+        surface = trimesh.Trimesh(points, faces, process=False)
+        assert surface.is_watertight and surface.is_winding_consistent
+        want = particle_volume(fluid_arrays(out, f)["radius"])
+        assert surface.volume == pytest.approx(want, rel=SURFACE_VOLUME_TOLERANCE), f
+        normals = np.array(mesh.GetNormalsAttr().Get(f))
+        assert normals.shape == points.shape and np.allclose(np.linalg.norm(normals, axis=1), 1, atol=1e-4)
+        # outward: normals point away from the body's centre on average
+        assert np.mean(np.sum(normals * (points - points.mean(0)), axis=1)) > 0
+        temperature = np.array(UsdGeom.PrimvarsAPI(mesh).GetPrimvar("temperature").Get(f))
+        cache_t = fluid_arrays(out, f)["temperature"]
+        assert (
+            len(temperature) == len(points) and cache_t.min() <= temperature.min() <= temperature.max() <= cache_t.max()
+        )
+        # the files on request hold the same mesh
+        for ext in ("obj", "ply"):
+            loaded = trimesh.load(out / "usd" / "surface" / f"candle.{f:04d}.{ext}", force="mesh", process=False)
+            assert loaded.volume == pytest.approx(surface.volume, rel=1e-4), (ext, f)
+    assert abs(figures["usd"]["surface_volume_ratio_worst"] - 1) <= SURFACE_VOLUME_TOLERANCE
+    assert figures["usd"]["surface_files"] == 2 * len(frames())
+
+
+def test_the_volume_references_each_frames_vdb(run):
+    _, out, _ = run
+    stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
+    volume = UsdVol.Volume(stage.GetPrimAtPath("/World/volume/candle"))
+    assert set(volume.GetFieldPaths()) == {"density", "temperature", "vel"}
+    for name, path in volume.GetFieldPaths().items():
+        asset = UsdVol.OpenVDBAsset(stage.GetPrimAtPath(path))
+        assert asset.GetFieldNameAttr().Get() == name
+        attr = asset.GetFilePathAttr()
+        assert attr.GetTimeSamples() == frames()
+        for f in frames():
+            value = attr.Get(f)
+            assert value.path == f"../vdb/candle.{f:04d}.vdb"  # relative: the run folder moves whole
+            if has_pyopenvdb():
+                assert os.path.isfile(value.resolvedPath), value
+
+
+def test_camera_lights_and_material_follow_the_shot(run):
+    _, out, _ = run
+    stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
+    camera = UsdGeom.Camera(stage.GetPrimAtPath("/World/camera")).GetCamera(FRAMES[0])
+    # [render.camera] of shots/candle.toml: position (0, 0.07, 0.16), look_at (0, 0.04, 0), fov 40, 640x360
+    assert camera.GetFieldOfView(camera.FOVVertical) == pytest.approx(40.0, abs=1e-4)  # degrees
+    assert camera.aspectRatio == pytest.approx(640 / 360, rel=1e-6)
+    to_world = np.array(camera.transform).T
+    assert np.allclose(to_world[:3, 3], (0.0, 0.07, 0.16), atol=1e-6)
+    forward = -to_world[:3, 2]
+    want = np.array((0.0, -0.03, -0.16)) / np.linalg.norm((0.0, -0.03, -0.16))
+    assert np.allclose(forward, want, atol=1e-6)
+    key = UsdLux.DistantLight(stage.GetPrimAtPath("/World/lights/key"))
+    assert key and key.GetIntensityAttr().Get() > 0
+    flame = UsdLux.SphereLight(stage.GetPrimAtPath("/World/lights/flame"))
+    assert flame.GetRadiusAttr().Get() == pytest.approx(0.004)
+    assert np.allclose(UsdGeom.Xformable(flame).ComputeLocalToWorldTransform(0).ExtractTranslation(), (0, 0.073, 0))
+    for path in ("/World/fluid/candle", "/World/surface/candle"):
+        bound, _ = UsdShade.MaterialBindingAPI(stage.GetPrimAtPath(path)).ComputeBoundMaterial()
+        assert bound.GetPath() == "/World/looks/wax"
+
+
+def test_ids_as_an_int_primvar(run):
+    _, out, _ = run
+    stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
+    primvar = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/fluid/candle")).GetPrimvar("id")
+    assert str(primvar.GetTypeName()) == "int[]" and primvar.GetInterpolation() == "vertex"
+    for f in frames():
+        assert np.array_equal(np.array(primvar.Get(f)), fluid_arrays(out, f)["id"])
+
+
+def test_the_full_stage_passes_every_validator(run):
+    _, out, _ = run
+    stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
+    for path in ("/World/fluid/candle", "/World/volume/candle", "/World/surface/candle", "/World/camera"):
+        assert stage.GetPrimAtPath(path), path
+    assert validation_errors(stage) == []
