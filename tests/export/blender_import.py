@@ -85,8 +85,8 @@ def describe(ob, depsgraph, probes: dict) -> dict:
         data = ev.data
         data.grids.load()
         rec["grids"] = sorted(g.name for g in data.grids)
-        rec["filepath"] = data.filepath
         rec["is_sequence"] = bool(data.is_sequence)
+        rec["frame_file"] = data.grids.frame_filepath  # the file Blender shows at this scene frame
         rec["bounds"] = mesh_bounds(probes[ob.name], depsgraph)
     elif ob.type == "CAMERA":
         cam = ob.data

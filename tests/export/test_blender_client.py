@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pxr import Usd, UsdGeom
 
 from pipeline.cache import CacheReader
 from render.export.fluid import fluid_selection
@@ -25,13 +26,16 @@ VOXEL = 0.004  # the small candle's spacing: the VDB stage's default voxel size
 FLOAT_TOL = 1e-6  # m: float32 positions through USD and Blender
 
 
-def blender_python() -> Path:
-    if BLENDER_PYTHON.is_file():
-        return BLENDER_PYTHON
-    message = f"{BLENDER_PYTHON} is missing: run `make blender` (make setup does)"
+def missing(message: str):
     if os.environ.get("CI") == "true":
-        pytest.fail(message)  # CI builds it: a missing client is a broken set-up, not a skip
+        pytest.fail(message)  # CI builds both: a missing client is a broken set-up, not a skip
     pytest.skip(message)
+
+
+def blender_python() -> Path:
+    if not BLENDER_PYTHON.is_file():
+        missing(f"{BLENDER_PYTHON} is missing: run `make blender` (make setup does)")
+    return BLENDER_PYTHON
 
 
 def to_stage(bounds) -> np.ndarray:
@@ -50,7 +54,7 @@ def by_parent(objects: dict, parent: str) -> dict:
 def imported(tmp_path_factory):
     python = blender_python()
     if not has_pyopenvdb():
-        pytest.skip("the volume needs the VDB stage: apt-get install python3-openvdb (make system does)")
+        missing("the volume needs the VDB stage: apt-get install python3-openvdb (make system does)")
     folder = tmp_path_factory.mktemp("blender_client")
     shot = folder / "candle.toml"
     shot.write_text(small_candle_toml(surface_files="[]"))
@@ -79,6 +83,7 @@ def test_blender_imports_the_shot_frame_range(imported):
 def test_blender_shows_the_cache_per_frame(imported):
     out, report = imported
     reader = CacheReader(out / "cache")
+    stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
     for f in range(FRAMES[0], FRAMES[1] + 1):
         objects = report["frames"][str(f)]
         with reader.frame(f) as fr:
@@ -94,12 +99,16 @@ def test_blender_shows_the_cache_per_frame(imported):
         # (Blender's Volume to Mesh closes the low faces on that box and the high ones a voxel out)
         volume = by_parent(objects, "volume")
         assert volume["type"] == "VOLUME" and volume["grids"] == ["density", "temperature", "vel"]
+        assert volume["is_sequence"] and Path(volume["frame_file"]) == out / "vdb" / f"candle.{f:04d}.vdb"
         block = splat(pos, mass, h, VOXEL)
         filled = np.argwhere(block.density > 0) + block.origin
         voxel_box = np.stack([filled.min(0) - 0.5, filled.max(0) + 0.5]) * VOXEL
         assert np.abs(to_stage(volume["bounds"]) - voxel_box).max() <= VOXEL + FLOAT_TOL, f
         surface = by_parent(objects, "surface")
-        assert surface["type"] == "MESH" and surface["count"] > 0 and surface["materials"] == ["wax"]
+        written = UsdGeom.Mesh(stage.GetPrimAtPath("/World/surface/candle"))
+        assert surface["type"] == "MESH" and surface["materials"] == ["wax"]
+        assert surface["count"] == len(written.GetPointsAttr().Get(f)) > 0
+        assert surface["faces"] == len(written.GetFaceVertexCountsAttr().Get(f))
         assert "temperature" in surface["attributes"]
         radius = VOXEL / 2
         body = particle_box + np.array([[-radius], [radius]])

@@ -129,3 +129,19 @@ def test_the_full_stage_passes_every_validator(run):
     for path in ("/World/fluid/candle", "/World/volume/candle", "/World/surface/candle", "/World/camera"):
         assert stage.GetPrimAtPath(path), path
     assert validation_errors(stage) == []
+
+
+@pytest.mark.parametrize(
+    "keys, named",
+    [
+        ("surface_iso = 1.5", "export.usd.surface_iso"),
+        ('surface_files = ["stl"]', "export.usd.surface_files"),
+        ("surface_smoothing = -1", "export.usd.surface_smoothing"),
+    ],
+)
+def test_bad_surface_keys_are_refused(tmp_path, keys, named):
+    shot = tmp_path / "candle.toml"
+    shot.write_text(small_candle_toml().replace('surface_files = ["obj", "ply"]', keys))
+    proc = tallow("check", shot)
+    assert proc.returncode == 2 and named in proc.stderr and str(shot) in proc.stderr, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["candle.toml"]
