@@ -9,7 +9,9 @@ STAMP  := $(VENV)/.installed
 BLENDER_VENV ?= .venv-blender
 BPY_VERSION  := 4.5.18
 BLENDER_STAMP := $(BLENDER_VENV)/.installed
-APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb
+# the X11/GL client libraries the bpy wheel links against (it bundles the rest), even headless
+BPY_APT_PACKAGES := libx11-6 libxext6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libxt6 libsm6 libice6 libgl1
+APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb $(BPY_APT_PACKAGES)
 
 .PHONY: help setup system venv blender demo test test-fast lint format bench clean
 
@@ -25,7 +27,7 @@ help:
 
 setup: system venv blender
 
-# Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export.
+# Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export, bpy's X11/GL libraries.
 system:
 	@if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
 	  missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \

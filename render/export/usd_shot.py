@@ -5,6 +5,7 @@ usd_material). Authored on the entry layer in both layouts, after the points.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +22,9 @@ from .usd_material import author_material, bind
 from .usd_scene import CAMERA, FLUID, LIGHTS, LOOKS, SURFACE, VOLUME, prim_name
 from .usd_surface import SurfaceWriter, write_surface_files
 from .usd_volume import VolumeWriter
+from .vdb_volume import frame_path
+
+log = logging.getLogger("tallow")
 
 STAGE = "usd"
 
@@ -48,15 +52,18 @@ class FieldFigures:
     surface_volume_m3: dict[int, float] = field(default_factory=dict)
     particle_volume_m3: dict[int, float] = field(default_factory=dict)
     files: list[Path] = field(default_factory=list)
+    vdb_pending: list[int] | None = None  # volume frames whose .vdb did not exist at export time
 
     def as_dict(self) -> dict:
+        out = {} if self.vdb_pending is None else {"vdb_pending": len(self.vdb_pending)}
         if not self.surface_volume_m3:
-            return {}
+            return out
         frames = sorted(self.surface_volume_m3)
         ratios = {
             f: self.surface_volume_m3[f] / self.particle_volume_m3[f] for f in frames if self.particle_volume_m3[f]
         }
         return {
+            **out,
             "surface_volume_ratio_first": round(ratios.get(frames[0], 0.0), 4),
             "surface_volume_ratio_last": round(ratios.get(frames[-1], 0.0), 4),
             "surface_volume_ratio_worst": round(max(ratios.values(), key=lambda r: abs(r - 1.0)), 4)
@@ -96,6 +103,15 @@ def author_fields(
                     figures.files += write_surface_files(mesh, usd_dir / "surface", shot, f, plan.surface_files)
         if progress is not None:
             progress(STAGE, done, len(frames), f"surface, volume: frame {f}")
+    if volume is not None:
+        figures.vdb_pending = volume.pending
+        if volume.pending:
+            log.info(
+                "usd: the volume names %d VDB files the VDB stage has not written yet (%s ...); "
+                "run it (`tallow export SHOT --stages vdb`) before opening the stage",
+                len(volume.pending),
+                frame_path(plan.vdb_dir, shot, volume.pending[0]),
+            )
     return figures
 
 

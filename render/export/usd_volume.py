@@ -29,6 +29,7 @@ class VolumeWriter:
         )
         self.volume.CreateExtentAttr()
         self.usd_dir, self.vdb_dir, self.shot = usd_dir, vdb_dir, shot
+        self.pending: list[int] = []  # frames whose .vdb is not on disk yet (the VDB stage runs later)
         self.fields = []
         for name in grids:
             asset = UsdVol.OpenVDBAsset.Define(stage, f"{path}/{name}")
@@ -44,6 +45,8 @@ class VolumeWriter:
         return Path(os.path.relpath(frame_path(self.vdb_dir, self.shot, frame), self.usd_dir)).as_posix()
 
     def write(self, t: float, frame: int, block: VoxelBlock) -> None:
+        if not frame_path(self.vdb_dir, self.shot, frame).is_file():
+            self.pending.append(frame)
         asset_path = Sdf.AssetPath(self.relative_path(frame))
         for asset in self.fields:
             asset.GetFilePathAttr().Set(asset_path, t)

@@ -3,6 +3,7 @@ and material, checked through usd-core (and every registered validator) against 
 
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -73,6 +74,8 @@ def test_the_surface_encloses_the_particles_volume(run):
             assert loaded.volume == pytest.approx(surface.volume, rel=1e-4), (ext, f)
     assert abs(figures["usd"]["surface_volume_ratio_worst"] - 1) <= SURFACE_VOLUME_TOLERANCE
     assert figures["usd"]["surface_files"] == 2 * len(frames())
+    # `tallow export` runs usd before vdb: the stage named the files before they existed
+    assert figures["usd"]["vdb_pending"] == len(frames())
 
 
 def test_the_volume_references_each_frames_vdb(run):
@@ -145,3 +148,31 @@ def test_bad_surface_keys_are_refused(tmp_path, keys, named):
     proc = tallow("check", shot)
     assert proc.returncode == 2 and named in proc.stderr and str(shot) in proc.stderr, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["candle.toml"]
+
+
+def test_the_clips_layout_holds_the_same_scene(run, tmp_path):
+    shot, out, _ = run
+    clips_shot = tmp_path / "candle.toml"
+    clips_shot.write_text(shot.read_text().replace("[export.usd]\n", '[export.usd]\nlayout = "clips"\n'))
+    clips_out = tmp_path / "run"
+    shutil.copytree(out / "cache", clips_out / "cache")
+    proc = tallow("export", clips_shot, "--out", clips_out, "--stages", "usd")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    figures = json.loads(proc.stdout)["stages"]["usd"]
+    assert figures["layout"] == "clips" and figures["vdb_pending"] == len(frames())  # no VDB stage ran here
+    stage = Usd.Stage.Open(str(clips_out / "usd" / "candle.usdc"))
+    # the validators see the volume's files missing until the VDB stage writes them
+    assert sum("UnresolvableDependency" in e for e in validation_errors(stage)) == len(frames())
+    if (out / "vdb").is_dir():
+        shutil.copytree(out / "vdb", clips_out / "vdb")
+    stage = Usd.Stage.Open(str(clips_out / "usd" / "candle.usdc"))
+    single = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
+    for f in frames():
+        for path, attr in (("/World/fluid/candle", "points"), ("/World/surface/candle", "points")):
+            got = np.array(stage.GetPrimAtPath(path).GetAttribute(attr).Get(f))
+            assert np.array_equal(got, np.array(single.GetPrimAtPath(path).GetAttribute(attr).Get(f))), (path, f)
+        ids = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/fluid/candle")).GetPrimvar("id").Get(f)
+        assert np.array_equal(np.array(ids), fluid_arrays(out, f)["id"])
+    assert stage.GetPrimAtPath("/World/camera") and stage.GetPrimAtPath("/World/volume/candle/density")
+    if (clips_out / "vdb").is_dir():
+        assert validation_errors(stage) == []
