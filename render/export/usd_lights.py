@@ -1,5 +1,6 @@
-"""The render's lights as UsdLux lights: the key light as a DistantLight, each [[render.lights]]
-entry and each heat source (a flame) as a SphereLight.
+"""The render's lights as UsdLux lights: the key light as a DistantLight (`<parent>/key`), each
+[[render.lights]] entry (`<parent>/render/<name>`) and each heat source, a flame,
+(`<parent>/heat_sources/<name>`) as a SphereLight; the two lists may share names.
 
 Intensities are the render's own numbers (key: irradiance scale; local lights: radiant intensity,
 the irradiance at 1 m), written as the lights' `intensity` with the colour apart; customData
@@ -26,7 +27,6 @@ def _color_and_intensity(radiance: np.ndarray) -> tuple[Gf.Vec3f, float]:
 
 def author_lights(stage: Usd.Stage, parent: str, shot) -> list[str]:
     """Define the shot's lights under `parent`; returns the prim paths."""
-    heat = {h.name: h for h in shot.spec.heat_sources}
     rig = scene_lights(shot.spec.render, shot.spec.heat_sources)
     paths = []
     key = UsdLux.DistantLight.Define(stage, f"{parent}/key")
@@ -38,13 +38,17 @@ def author_lights(stage: Usd.Stage, parent: str, shot) -> list[str]:
     key.CreateIntensityAttr(intensity)
     key.GetPrim().SetCustomDataByKey("tallow:intensity_meaning", "irradiance scale of the key light")
     paths.append(str(key.GetPath()))
-    for light in rig.points:
-        sphere = UsdLux.SphereLight.Define(stage, f"{parent}/{prim_name(light.name)}")
+    n_render = len(shot.spec.render.lights)
+    for i, light in enumerate(rig.points):
+        # scene_lights lists the render lights first, then one light per heat source
+        source = shot.spec.heat_sources[i - n_render] if i >= n_render else None
+        group = "heat_sources" if source is not None else "render"
+        UsdGeom.Scope.Define(stage, f"{parent}/{group}")
+        sphere = UsdLux.SphereLight.Define(stage, f"{parent}/{group}/{prim_name(light.name)}")
         UsdGeom.Xformable(sphere).AddTranslateOp().Set(Gf.Vec3d(*map(float, light.position)))
         color, intensity = _color_and_intensity(light.intensity)
         sphere.CreateColorAttr(color)
         sphere.CreateIntensityAttr(intensity)
-        source = heat.get(light.name)
         if source is not None:
             sphere.CreateRadiusAttr(float(source.radius))
             sphere.GetPrim().SetCustomDataByKey("tallow:power_w", float(source.power_w))

@@ -11,7 +11,7 @@
                       (usd_volume); absent when the VDB stage or [export.usd].volume is off
       /surface        Scope: one UsdGeom.Mesh, the wax surface per frame (normals, primvars:temperature)
       /camera         UsdGeom.Camera: the render's view camera
-      /lights         Scope: the key light (DistantLight), render lights and heat sources (SphereLight)
+      /lights         Scope: key (DistantLight), render/<light> and heat_sources/<source> (SphereLight)
       /looks/wax      UsdShade.Material (UsdPreviewSurface), bound to the points and the surface
 
 Metrics follow the cache: metersPerUnit 1 (SI metres), upAxis Y, timeCodesPerSecond and

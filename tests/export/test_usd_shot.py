@@ -70,8 +70,10 @@ def test_the_surface_encloses_the_particles_volume(run):
         )
         # the files on request hold the same mesh
         for ext in ("obj", "ply"):
-            loaded = trimesh.load(out / "usd" / "surface" / f"candle.{f:04d}.{ext}", force="mesh", process=False)
+            file = out / "usd" / "surface" / f"candle.{f:04d}.{ext}"
+            loaded = trimesh.load(file, force="mesh", process=False)
             assert loaded.volume == pytest.approx(surface.volume, rel=1e-4), (ext, f)
+            assert (b"\nvn " if ext == "obj" else b"property float nx") in file.read_bytes()  # normals written
     assert abs(figures["usd"]["surface_volume_ratio_worst"] - 1) <= SURFACE_VOLUME_TOLERANCE
     assert figures["usd"]["surface_files"] == 2 * len(frames())
     # `tallow export` runs usd before vdb: the stage named the files before they existed
@@ -109,7 +111,7 @@ def test_camera_lights_and_material_follow_the_shot(run):
     assert np.allclose(forward, want, atol=1e-6)
     key = UsdLux.DistantLight(stage.GetPrimAtPath("/World/lights/key"))
     assert key and key.GetIntensityAttr().Get() > 0
-    flame = UsdLux.SphereLight(stage.GetPrimAtPath("/World/lights/flame"))
+    flame = UsdLux.SphereLight(stage.GetPrimAtPath("/World/lights/heat_sources/flame"))
     assert flame.GetRadiusAttr().Get() == pytest.approx(0.004)
     assert np.allclose(UsdGeom.Xformable(flame).ComputeLocalToWorldTransform(0).ExtractTranslation(), (0, 0.073, 0))
     for path in ("/World/fluid/candle", "/World/surface/candle"):
@@ -176,3 +178,20 @@ def test_the_clips_layout_holds_the_same_scene(run, tmp_path):
     assert stage.GetPrimAtPath("/World/camera") and stage.GetPrimAtPath("/World/volume/candle/density")
     if (clips_out / "vdb").is_dir():
         assert validation_errors(stage) == []
+
+
+def test_a_render_light_may_share_a_heat_sources_name(run, tmp_path):
+    shot, out, _ = run
+    lit = tmp_path / "candle.toml"
+    lit.write_text(
+        shot.read_text() + '\n[[render.lights]]\nname = "flame"\nposition = [0.05, 0.1, 0.05]\nintensity = 0.01\n'
+    )
+    lit_out = tmp_path / "run"
+    shutil.copytree(out / "cache", lit_out / "cache")
+    proc = tallow("export", lit, "--out", lit_out, "--stages", "usd")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    stage = Usd.Stage.Open(str(lit_out / "usd" / "candle.usdc"))
+    render = UsdLux.SphereLight(stage.GetPrimAtPath("/World/lights/render/flame"))
+    heat = UsdLux.SphereLight(stage.GetPrimAtPath("/World/lights/heat_sources/flame"))
+    assert render.GetTreatAsPointAttr().Get() and render.GetIntensityAttr().Get() == pytest.approx(0.01)
+    assert heat.GetRadiusAttr().Get() == pytest.approx(0.004) and not heat.GetTreatAsPointAttr().Get()
