@@ -113,6 +113,19 @@ voxel_size = 0.004
 """
 
 
+@pytest.fixture(scope="session")
+def small_candle_cache(tmp_path_factory):
+    """The cache of the small real candle (scene_shot.py), simulated once for the stage tests."""
+    from .scene_shot import small_candle_toml, tallow
+
+    folder = tmp_path_factory.mktemp("small_candle_sim")
+    shot = folder / "candle.toml"
+    shot.write_text(small_candle_toml())
+    proc = tallow("run", shot, "--out", folder / "run", "--stages", "simulate")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return folder / "run" / "cache"
+
+
 @pytest.fixture
 def shot_file(tmp_path):
     """A shot whose objects and colliders match the synthetic cache's names."""

@@ -6,6 +6,7 @@ Blender turns the Y-up stage to its Z-up world: a stage point (x, y, z) is Blend
 
 import json
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -51,17 +52,18 @@ def by_parent(objects: dict, parent: str) -> dict:
 
 
 @pytest.fixture(scope="module")
-def imported(tmp_path_factory):
+def imported(tmp_path_factory, request):
     python = blender_python()
     if not has_pyopenvdb():
         missing("the volume needs the VDB stage: apt-get install python3-openvdb (make system does)")
+    small_candle_cache = request.getfixturevalue("small_candle_cache")  # simulated only with a client to run
     folder = tmp_path_factory.mktemp("blender_client")
     shot = folder / "candle.toml"
     shot.write_text(small_candle_toml(surface_files="[]"))
     out = folder / "run"
-    for args in (("run", shot, "--out", out, "--stages", "simulate"), ("export", shot, "--out", out)):
-        proc = tallow(*args)
-        assert proc.returncode == 0, proc.stderr[-2000:]
+    shutil.copytree(small_candle_cache, out / "cache")
+    proc = tallow("export", shot, "--out", out)
+    assert proc.returncode == 0, proc.stderr[-2000:]
     frames = ",".join(str(f) for f in range(FRAMES[0], FRAMES[1] + 1))
     proc = subprocess.run(
         [str(python), str(HERE / "blender_import.py"), str(out / "usd" / "candle.usdc"), frames],

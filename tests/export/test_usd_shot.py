@@ -21,14 +21,13 @@ SURFACE_VOLUME_TOLERANCE = 0.05  # the issue's bar: enclosed volume within 5 % o
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    """(shot file, run folder, the export's figures) of the small candle, simulated and exported once."""
+def run(tmp_path_factory, small_candle_cache):
+    """(shot file, run folder, the export's figures) of the small candle, exported once."""
     folder = tmp_path_factory.mktemp("small_candle")
     shot = folder / "candle.toml"
     shot.write_text(small_candle_toml())
     out = folder / "run"
-    sim = tallow("run", shot, "--out", out, "--stages", "simulate")
-    assert sim.returncode == 0, sim.stderr[-2000:]
+    shutil.copytree(small_candle_cache, out / "cache")
     stages = "usd,vdb" if has_pyopenvdb() else "usd"
     exp = tallow("export", shot, "--out", out, "--stages", stages)
     assert exp.returncode == 0, exp.stderr[-2000:]
