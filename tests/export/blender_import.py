@@ -1,11 +1,12 @@
 """Run by Blender's Python (the bpy wheel in .venv-blender), never by the test interpreter:
 import a tallow USD stage headless and print what Blender holds, as one JSON object.
 
-    python blender_import.py STAGE.usdc FRAME[,FRAME...]
+    python blender_import.py STAGE.usdc FRAME[,FRAME...] [WIDTHxHEIGHT]
 
 Per frame and object: the type; point clouds and meshes their point count, attribute names and
 world bounds; volumes their grid names and world bounds; cameras lens, sensor and field of view;
-lights their type. Bounds are in Blender's world (Z up), as a user sees them. A volume's bounds
+lights their type. Given the render's resolution, each point cloud also reports where its first
+points land in the camera's image (0..1 from the bottom left), as Blender frames them. Bounds are in Blender's world (Z up), as a user sees them. A volume's bounds
 are those of Blender's own Volume to Mesh of it (geometry nodes, any density above zero): the
 object's bound box is OpenVDB's coarse leaf-node box, 8 voxels a side.
 """
@@ -15,6 +16,10 @@ import sys
 
 import bpy
 import numpy as np
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
+
+PROJECTED = 200  # points per cloud whose image position is reported
 
 
 def world_bounds(ob, coords: np.ndarray) -> list | None:
@@ -65,7 +70,14 @@ def describe(ob, depsgraph, probes: dict) -> dict:
         data = ev.data
         rec["count"] = len(data.points)
         rec["attributes"] = sorted(a.name for a in data.attributes)
-        rec["bounds"] = world_bounds(ev, positions(data, len(data.points)))
+        coords = positions(data, len(data.points))
+        rec["bounds"] = world_bounds(ev, coords)
+        camera = bpy.context.scene.camera
+        if camera is not None and len(coords):
+            m = np.array(ev.matrix_world)
+            world = coords[:PROJECTED] @ m[:3, :3].T + m[:3, 3]
+            view = [world_to_camera_view(bpy.context.scene, camera, Vector(p)) for p in world]
+            rec["image_xy"] = [[v.x, v.y] for v in view]
         if "id" in data.attributes and len(data.points):
             ids = np.zeros(len(data.points), dtype=np.int32)
             data.attributes["id"].data.foreach_get("value", ids)
@@ -105,10 +117,16 @@ def describe(ob, depsgraph, probes: dict) -> dict:
     return rec
 
 
-def main(stage: str, frames: list[int]) -> dict:
+def main(stage: str, frames: list[int], resolution: tuple[int, int] | None) -> dict:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     result = bpy.ops.wm.usd_import(filepath=stage, import_volumes=True, import_cameras=True, import_lights=True)
     scene = bpy.context.scene
+    cameras = [ob for ob in scene.objects if ob.type == "CAMERA"]
+    if cameras:
+        scene.camera = cameras[0]
+    if resolution:
+        scene.render.resolution_x, scene.render.resolution_y = resolution
+        scene.render.resolution_percentage = 100
     imported = list(scene.objects)
     probes = {ob.name: volume_probe(ob) for ob in imported if ob.type == "VOLUME"}
     out = {
@@ -126,4 +144,5 @@ def main(stage: str, frames: list[int]) -> dict:
 
 
 if __name__ == "__main__":
-    print("TALLOW-JSON " + json.dumps(main(sys.argv[1], [int(x) for x in sys.argv[2].split(",")])))
+    size = tuple(int(x) for x in sys.argv[3].split("x")) if len(sys.argv) > 3 else None
+    print("TALLOW-JSON " + json.dumps(main(sys.argv[1], [int(x) for x in sys.argv[2].split(",")], size)))

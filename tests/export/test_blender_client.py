@@ -15,6 +15,8 @@ import pytest
 from pxr import Usd, UsdGeom
 
 from pipeline.cache import CacheReader
+from pipeline.shot import load_shot
+from render.camera import view_camera
 from render.export.fluid import fluid_selection
 from render.export.splat import splat
 
@@ -66,24 +68,24 @@ def imported(tmp_path_factory, request):
     assert proc.returncode == 0, proc.stderr[-2000:]
     frames = ",".join(str(f) for f in range(FRAMES[0], FRAMES[1] + 1))
     proc = subprocess.run(
-        [str(python), str(HERE / "blender_import.py"), str(out / "usd" / "candle.usdc"), frames],
+        [str(python), str(HERE / "blender_import.py"), str(out / "usd" / "candle.usdc"), frames, "640x360"],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     line = next(x for x in proc.stdout.splitlines() if x.startswith("TALLOW-JSON "))
-    return out, json.loads(line.removeprefix("TALLOW-JSON "))
+    return shot, out, json.loads(line.removeprefix("TALLOW-JSON "))
 
 
 def test_blender_imports_the_shot_frame_range(imported):
-    _, report = imported
+    _, _, report = imported
     assert report["import"] == ["FINISHED"] and report["blender"].startswith("4.5")
     assert report["frame_range"] == list(FRAMES) and report["fps"] == 24
 
 
 def test_blender_shows_the_cache_per_frame(imported):
-    out, report = imported
+    _, out, report = imported
     reader = CacheReader(out / "cache")
     stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
     for f in range(FRAMES[0], FRAMES[1] + 1):
@@ -117,8 +119,27 @@ def test_blender_shows_the_cache_per_frame(imported):
         assert np.abs(to_stage(surface["bounds"]) - body).max() <= VOXEL + FLOAT_TOL, f
 
 
+def test_blender_frames_the_points_as_the_preview_does(imported):
+    """Blender's camera puts each point where tallow's render camera does, to a tenth of a pixel."""
+    shot_file, out, report = imported
+    shot = load_shot(shot_file)
+    spec = shot.spec.render
+    width, height = spec.resolution
+    camera = view_camera(spec.camera, spec.resolution, (np.array(shot.spec.domain.min), np.array(shot.spec.domain.max)))
+    reader = CacheReader(out / "cache")
+    for f in range(FRAMES[0], FRAMES[1] + 1):
+        blender_xy = np.array(by_parent(report["frames"][str(f)], "fluid")["image_xy"])
+        with reader.frame(f) as fr:
+            pos = np.array(fr["position"][fluid_selection(fr)])[: len(blender_xy)].astype(np.float64)
+        clip = np.c_[pos, np.ones(len(pos))] @ camera.view_proj.T
+        tallow_xy = (clip[:, :2] / clip[:, 3:] + 1) / 2  # 0..1 from the bottom left, as Blender's
+        assert len(blender_xy) > 0 and ((0 < tallow_xy) & (tallow_xy < 1)).all()
+        pixels = np.abs(blender_xy - tallow_xy) * (width, height)
+        assert pixels.max() < 0.1, (f, pixels.max())
+
+
 def test_blender_gets_the_render_camera_and_lights(imported):
-    _, report = imported
+    _, _, report = imported
     objects = report["frames"][str(FRAMES[0])]
     camera = next(o for o in objects.values() if o["type"] == "CAMERA")
     assert np.degrees(camera["angle_y"]) == pytest.approx(40.0, abs=1e-3)  # [render.camera].fov_deg
