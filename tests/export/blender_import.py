@@ -70,6 +70,7 @@ def describe(ob, depsgraph, probes: dict) -> dict:
         data = ev.data
         rec["count"] = len(data.points)
         rec["attributes"] = sorted(a.name for a in data.attributes)
+        rec["materials"] = [m.name for m in data.materials if m is not None]
         coords = positions(data, len(data.points))
         rec["bounds"] = world_bounds(ev, coords)
         camera = bpy.context.scene.camera
