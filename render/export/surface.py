@@ -29,6 +29,8 @@ class Surface:
 
     @property
     def mesh(self) -> trimesh.Trimesh:
+        if len(self.vertices) == 0:  # trimesh cannot hold normals of no vertices
+            return trimesh.Trimesh(process=False)
         return trimesh.Trimesh(self.vertices, self.faces, vertex_normals=self.normals, process=False)
 
     @property

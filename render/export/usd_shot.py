@@ -31,16 +31,17 @@ STAGE = "usd"
 
 @dataclass(frozen=True)
 class FieldPlan:
-    """What the per-frame fields pass writes: the volume (when the VDB stage runs), the surface."""
+    """What the per-frame fields pass writes: the volume (when the VDB stage runs), the surface.
+    Every value comes from the shot (usd_points.field_plan)."""
 
-    voxel_size: float
-    volume_grids: tuple[str, ...] = ()  # empty: no volume
-    vdb_dir: Path | None = None
-    surface: bool = True
-    surface_iso: float = 0.45
-    surface_smoothing: int = 10
-    surface_files: tuple[str, ...] = ()
-    color: tuple[float, float, float] | None = None
+    voxel_size: float  # m, the VDB stage's
+    volume_grids: tuple[str, ...]  # empty: no volume
+    vdb_dir: Path
+    surface: bool
+    surface_iso: float  # fraction of the rest density
+    surface_smoothing: int  # Taubin passes
+    surface_files: tuple[str, ...]  # "obj", "ply"
+    color: tuple[float, float, float] | None  # the surface's displayColor
 
     @property
     def wanted(self) -> bool:

@@ -64,7 +64,10 @@ def write_surface_files(surface: Surface, folder: Path, shot: str, frame: int, f
     written = []
     for ext in formats:
         path = surface_file(folder, shot, frame, ext)
-        data = surface.mesh.export(file_type=ext)
+        if ext == "obj" and len(surface.vertices) == 0:
+            data = b"# no fluid in this frame\n"  # trimesh would write bare `v` and `f` lines
+        else:
+            data = surface.mesh.export(file_type=ext)
         atomic_write_bytes(path, data if isinstance(data, bytes) else data.encode())
         written.append(path)
     return written

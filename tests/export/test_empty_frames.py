@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import trimesh
 from pxr import Usd, UsdGeom
 
 from pipeline.cache import CORE_ATTRIBUTES, CacheReader, CacheWriter, Manifest
@@ -55,3 +56,32 @@ def test_vdb_grids_go_empty(evaporating, tmp_path):
     assert set(second["grids"]) == {"density", "temperature", "vel"}
     assert all(g["active"] == 0 for g in second["grids"].values())
     assert figures["mass_kg"] == pytest.approx(first["grids"]["density"]["sum"] * 0.004**3, rel=1e-6)
+
+
+@pytest.mark.parametrize("layout", ["single", "clips"])
+def test_surface_and_volume_go_empty(evaporating, tmp_path, layout):
+    from render.export.usd_shot import FieldPlan
+
+    plan = FieldPlan(
+        voxel_size=0.004,
+        volume_grids=("density", "temperature", "vel"),
+        vdb_dir=tmp_path / "vdb",
+        surface=True,
+        surface_iso=0.45,
+        surface_smoothing=10,
+        surface_files=("obj",),
+        color=None,
+    )
+    usd_dir = tmp_path / "usd"
+    figures = export_usd(evaporating, usd_dir, UsdSpec(layout=layout), fields=plan)
+    stage = Usd.Stage.Open(figures["entry"])
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/surface/synthetic"))
+    assert len(mesh.GetPointsAttr().Get(1)) > 0 and len(mesh.GetFaceVertexIndicesAttr().Get(1)) > 0
+    assert len(mesh.GetPointsAttr().Get(2)) == 0 and len(mesh.GetFaceVertexIndicesAttr().Get(2)) == 0
+    assert figures["vdb_pending"] == 2
+    assert sorted(p.name for p in (usd_dir / "surface").iterdir()) == ["synthetic.0001.obj", "synthetic.0002.obj"]
+    assert len(trimesh.load(usd_dir / "surface" / "synthetic.0001.obj", force="mesh").faces) > 0
+    assert "\nv " not in (usd_dir / "surface" / "synthetic.0002.obj").read_text()
+    # the files are missing (no VDB stage here): those are the only findings
+    errors = validation_errors(stage)
+    assert len(errors) == 2 and all("UnresolvableDependency" in e for e in errors), errors

@@ -194,3 +194,22 @@ def test_a_render_light_may_share_a_heat_sources_name(run, tmp_path):
     heat = UsdLux.SphereLight(stage.GetPrimAtPath("/World/lights/heat_sources/flame"))
     assert render.GetTreatAsPointAttr().Get() and render.GetIntensityAttr().Get() == pytest.approx(0.01)
     assert heat.GetRadiusAttr().Get() == pytest.approx(0.004) and not heat.GetTreatAsPointAttr().Get()
+
+
+def test_the_shot_can_switch_each_part_off(run, tmp_path):
+    shot, out, _ = run
+    plain = tmp_path / "candle.toml"
+    plain.write_text(
+        shot.read_text().replace("[export.usd]\n", "[export.usd]\nvolume = false\nsurface = false\nscene = false\n")
+    )
+    plain_out = tmp_path / "run"
+    shutil.copytree(out / "cache", plain_out / "cache")
+    proc = tallow("export", plain, "--out", plain_out, "--stages", "usd")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    figures = json.loads(proc.stdout)["stages"]["usd"]
+    assert "vdb_pending" not in figures and "surface_volume_ratio_worst" not in figures
+    stage = Usd.Stage.Open(str(plain_out / "usd" / "candle.usdc"))
+    children = [p.GetName() for p in stage.GetPrimAtPath("/World").GetChildren()]
+    assert children == ["fluid", "colliders"]
+    assert not (plain_out / "usd" / "surface").exists()
+    assert validation_errors(stage) == []
