@@ -3,8 +3,9 @@ collider meshes and flow-control curves, usd_colliders and usd_controls).
 
 Per sample: points (m), velocities (m/s), widths (= 2 x radius, vertex), ids (int64, stable),
 primvars:id (the same ids as int32: DCCs such as Blender drop the ids attribute but import int
-primvars as point attributes), extent (including the widths) and the shot's vertex primvars. The particle count may change from
-frame to frame (splitting, evaporation); each sample carries its own arrays and ids.
+primvars as point attributes), extent (including the widths) and the shot's vertex primvars.
+The particle count may change from frame to frame (splitting, evaporation); each sample carries
+its own arrays and ids.
 
 Two layouts, one entry point `usd/<shot>.usdc`:
   single  every sample in that one file (short shots; the whole layer is held in memory)
