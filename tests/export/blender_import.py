@@ -6,9 +6,10 @@ import a tallow USD stage headless and print what Blender holds, as one JSON obj
 Per frame and object: the type; point clouds and meshes their point count, attribute names and
 world bounds; volumes their grid names and world bounds; cameras lens, sensor and field of view;
 lights their type. Given the render's resolution, each point cloud also reports where its first
-points land in the camera's image (0..1 from the bottom left), as Blender frames them. Bounds are in Blender's world (Z up), as a user sees them. A volume's bounds
-are those of Blender's own Volume to Mesh of it (geometry nodes, any density above zero): the
-object's bound box is OpenVDB's coarse leaf-node box, 8 voxels a side.
+points land in the camera's image (0..1 from the bottom left), as Blender frames them. Bounds are
+in Blender's world (Z up), as a user sees them. A volume's bounds are those of Blender's own
+Volume to Mesh of it (geometry nodes, any density above zero): the object's bound box is
+OpenVDB's coarse leaf-node box, 8 voxels a side.
 """
 
 import json
