@@ -22,10 +22,10 @@ help:
 	@echo "make format - ruff format and the safe ruff fixes"
 	@echo "make test-fast - unit and architecture tests (under 3 minutes)"
 	@echo "make bench  - solver benchmark (tables + plots in out/bench/)"
-	@echo "make setup  - system packages (when root on Debian) + virtual environment + Blender client"
+	@echo "make setup  - system packages (when root on Debian) + virtual environment"
 	@echo "make blender - Blender $(BPY_VERSION) as a Python module in $(BLENDER_VENV)/ (the USD client test)"
 
-setup: system venv blender
+setup: system venv
 
 # Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export, bpy's X11/GL libraries.
 system:
@@ -55,7 +55,7 @@ $(BLENDER_STAMP):
 demo: setup
 	$(VENV)/bin/tallow run $(DEMO_SHOT) --overwrite
 
-test: setup
+test: setup blender
 	$(PY) -m pytest -q --durations=25
 
 test-fast: setup

@@ -1,5 +1,5 @@
 """A real client: Blender 4.5 (the bpy module, in its own environment .venv-blender that `make
-setup` builds) imports the small candle's stage headless; what it shows must match the cache.
+test` builds) imports the small candle's stage headless; what it shows must match the cache.
 
 Blender turns the Y-up stage to its Z-up world: a stage point (x, y, z) is Blender's (x, -z, y).
 """
@@ -37,7 +37,7 @@ def missing(message: str):
 
 def blender_python() -> Path:
     if not BLENDER_PYTHON.is_file():
-        missing(f"{BLENDER_PYTHON} is missing: run `make blender` (make setup does)")
+        missing(f"{BLENDER_PYTHON} is missing: run `make blender` (make test does)")
     return BLENDER_PYTHON
 
 
