@@ -53,6 +53,8 @@ class MaterialOverrides(Spec):
     youngs_modulus: Annotated[float, Field(ge=0)] | None = None
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] | None = None
     viscosity_table: ViscosityTable | None = None
+    surface_tension: Annotated[float, Field(gt=0, le=1.0)] | None = None
+    contact_angle_deg: Annotated[float, Field(ge=0, lt=180)] | None = None
 
 
 class Material(Spec):
@@ -71,6 +73,8 @@ class Material(Spec):
     youngs_modulus: Annotated[float, Field(ge=0)]
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)]
     viscosity_table: ViscosityTable  # [temperature_c, viscosity_pa_s] rows
+    surface_tension: Annotated[float, Field(gt=0, le=1.0)]  # N/m, of the melt against air
+    contact_angle_deg: Annotated[float, Field(ge=0, lt=180)]  # of the melt on the solids it touches
     sources: tuple[str, ...] = ()
 
     @field_validator("viscosity_table")

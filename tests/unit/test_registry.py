@@ -53,6 +53,8 @@ def test_hook_order_follows_the_declared_phases():
         "elasticity",
         "ghost",
         "viscosity",
+        "surface_tension",
+        "adhesion",
         "xsph",
         "splitting",
     ]

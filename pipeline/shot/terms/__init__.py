@@ -21,6 +21,7 @@ from .ghost import GhostParams
 from .phase_change import PhaseChangeParams
 from .radiation import RadiationParams
 from .splitting import SplittingParams
+from .surface_tension import AdhesionParams, SurfaceTensionParams
 from .viscosity import ViscosityParams
 from .xsph import XsphParams
 
@@ -38,6 +39,8 @@ TERMS: dict[str, TermEntry] = {
     "elasticity": TermEntry(ElasticityParams, "elasticity:Elasticity"),  # corotated linear SPH
     "ghost": TermEntry(GhostParams, "ghost:GhostSph"),  # seed section 3.2.2, Schechter & Bridson 2012
     "viscosity": TermEntry(ViscosityParams, "viscosity:Viscosity"),  # seed eqs. 9/29; Weiler et al. 2018
+    "surface_tension": TermEntry(SurfaceTensionParams, "surface_tension:SurfaceTension"),  # Akinci et al. 2013
+    "adhesion": TermEntry(AdhesionParams, "surface_tension:Adhesion"),  # Akinci et al. 2013
     "xsph": TermEntry(XsphParams, "xsph:Xsph"),  # seed eq. 14
     "splitting": TermEntry(SplittingParams, "splitting:AdaptiveSplitting"),  # seed section 3.4, eqs. 26-29
     "path_control": TermEntry(PathControlParams, "path_control:PathControl"),  # seed section 3.5.1, eqs. 30-35
