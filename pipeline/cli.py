@@ -44,6 +44,27 @@ def _stages(text: str) -> list[str]:
     return names
 
 
+def _override(text: str):
+    from .shot.overrides import OverrideError, parse_override
+
+    try:
+        return parse_override(text)
+    except OverrideError as exc:
+        raise argparse.ArgumentTypeError(f"--set: {exc}") from None
+
+
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        type=_override,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change a shot key before validation (dotted key, TOML value: terms.ghost.friction=0.3, "
+        "objects.0.temperature_c=60); repeatable",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tallow",
@@ -55,6 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("check", help="validate shot files only (writes nothing)")
     c.add_argument("shots", nargs="+", type=Path, metavar="SHOT")
+    _add_set(c)
 
     r = sub.add_parser("run", help="run a shot: simulate, render, export (stages selectable)")
     r.add_argument("shot", type=Path, metavar="SHOT")
@@ -74,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="continue the cache from its last complete frame")
     r.add_argument("--overwrite", action="store_true", help="replace a cache of a different shot version")
     r.add_argument("--arch", choices=["auto", "cpu", "gpu"], help="Taichi arch (default: the shot's, else auto)")
+    _add_set(r)
 
     for name, stages, helptext in (
         ("render", "render", "render an existing cache to frames"),
@@ -84,6 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
         e.add_argument("--out", type=Path, help="run folder (default out/<shot name>/)")
         e.add_argument("--frames", type=_frames, metavar="A:B")
         e.add_argument("--stages", type=_stages, default=stages.split(","), help=f"default {stages}")
+        _add_set(e)
+
+    from .batch.cli import add_parser as add_batch_parser  # argparse only: dask loads when a batch runs
+
+    add_batch_parser(sub, _stages, _override)
 
     i = sub.add_parser("info", help="describe a cache folder")
     i.add_argument("cache", type=Path, metavar="CACHE_DIR")
@@ -144,6 +172,7 @@ def _dispatch(argv: list[str] | None) -> int:
             "info": cmd_info,
             "validate": cmd_validate,
             "bench": cmd_bench,
+            "batch": cmd_batch,
         }[args.command](args)
     except (ShotError, BadInput, CacheError) as exc:
         print(f"tallow: error: {exc}", file=sys.stderr)
@@ -160,7 +189,7 @@ def cmd_check(args) -> int:
     status = EXIT_OK
     for path in args.shots:
         try:
-            shot = load_shot(path)
+            shot = load_shot(path, args.set)
             preflight(shot)  # the set-up rules `run` applies (meshes, seeding, sizes)
             print(
                 f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
@@ -174,7 +203,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_run(args) -> int:
-    shot = load_shot(args.shot)  # nothing is written before the whole shot validates
+    shot = load_shot(args.shot, args.set)  # nothing is written before the whole shot (and --set) validates
     start, end = shot.spec.shot.frames
     frames = args.frames or (start, end)
     if not (start <= frames[0] <= frames[1] <= end):
@@ -304,6 +333,12 @@ def cmd_validate(args) -> int:
 
         print(json.dumps([{"case": n, "description": c.description} for n, c in CASES.items()], indent=2))
         return EXIT_OK
+    return run_cli(args)
+
+
+def cmd_batch(args) -> int:
+    from .batch.cli import run_cli
+
     return run_cli(args)
 
 

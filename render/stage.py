@@ -107,7 +107,8 @@ def render_stage(shot, dirs, options) -> dict:
         "gl_renderer": gl_renderer,
         "pass_seconds_per_frame": {k: round(v / len(frames), 4) for k, v in pass_totals.items()},
     }
-    if spec.output.preview == "contact_sheet" and written:
+    # a batch renders in frame chunks and makes the sheet once, over every chunk (pipeline/batch/tasks.py)
+    if spec.output.preview == "contact_sheet" and written and options.extra.get("contact_sheet", True):
         sheet = contact_sheet(
             written,
             dirs.render / f"{shot.name}.contact_sheet.png",

@@ -18,6 +18,7 @@ from . import curves as curve_io
 from .budget import MAX_PARTICLES  # noqa: F401  (re-exported: the limit lives with the estimate)
 from .errors import ShotError, ShotProblem
 from .model import Material, MaterialOverrides, ObjectSpec, Shot
+from .overrides import Override, apply_overrides, mark_overridden
 from .terms.control import CURVE_SUFFIXES
 
 if typing.TYPE_CHECKING:  # numpy is imported where it is used: `tallow check` stays light
@@ -57,8 +58,16 @@ def resolve_material(name: str, overrides: MaterialOverrides) -> Material:
     return Material.model_validate(_tuplify({"name": name, **preset}))
 
 
-def load_shot(path: str | Path) -> LoadedShot:
-    path = Path(path)
+def load_shot(path: str | Path, overrides: typing.Sequence[Override] = ()) -> LoadedShot:
+    """The shot file, with `overrides` (`--set`, pipeline/shot/overrides.py) applied to its raw
+    document, validated; ShotError naming file and key (and the --set a bad value came from)."""
+    try:
+        return _load(Path(path), tuple(overrides))
+    except ShotError as exc:
+        raise mark_overridden(exc, overrides) from None
+
+
+def _load(path: Path, overrides: tuple[Override, ...]) -> LoadedShot:
     if not path.is_file():
         raise ShotError([ShotProblem(path, "", "an existing shot file (.toml)")])
     try:
@@ -68,6 +77,7 @@ def load_shot(path: str | Path) -> LoadedShot:
         raise ShotError([ShotProblem(path, "", f"valid TOML: {exc}")]) from None
     except UnicodeDecodeError:
         raise ShotError([ShotProblem(path, "", "a UTF-8 text file")]) from None
+    raw = apply_overrides(raw, overrides, path)
     try:
         spec = Shot.model_validate(_tuplify(raw))
     except ValidationError as exc:
