@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import uuid
 from pathlib import Path
@@ -147,6 +148,7 @@ def _run(args, members) -> tuple[dict, bool]:
     display = Display()
     batch = Batch(cluster, members, tasks, batch_id, display)
     interrupted = False
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a farm's kill: the same clean stop as Ctrl-C
     try:
         try:
             batch.run()
@@ -155,6 +157,11 @@ def _run(args, members) -> tuple[dict, bool]:
             display.say("tallow batch: interrupted: cancelling the running tasks, closing the cluster")
             batch.cancel()
     finally:
+        signal.signal(signal.SIGTERM, previous)
         display.close()
         cluster.close()
     return batch.runs, interrupted
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt

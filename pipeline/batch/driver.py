@@ -17,10 +17,11 @@ import time
 from dataclasses import dataclass, field
 
 from .plan import CHUNKED, Member, TaskSpec
-from .tasks import TaskFailed, cancel_event_name, progress_topic, run_task
+from .tasks import TASK_KEY_PREFIX, TaskFailed, cancel_event_name, progress_topic, run_task
 
 log = logging.getLogger("tallow")
 POLL_S = 0.2
+CANCEL_WAIT_S = 10.0  # how long Ctrl-C waits for running tasks to stop before the cluster is closed
 SIMULATE_PRIORITY = 10  # simulations first: they are the long serial chains, the chunks follow them
 
 
@@ -30,6 +31,8 @@ class Failure:
     message: str
     log_path: str = ""
     bad_input: bool = False
+    start: float | None = None
+    end: float | None = None
 
 
 @dataclass
@@ -112,7 +115,7 @@ class Batch:
                     self.display.say(f"batch: {run.member.name} {spec.name}: not run, {why}")
                 elif run.ready(spec, self._running(run)):
                     run.waiting.remove(spec)
-                    key = f"tallow-{spec.kind}-{spec.frames[0]}-{spec.frames[1]}-{run.member.name}-{self.batch_id}"
+                    key = f"{TASK_KEY_PREFIX}{spec.kind}-{spec.frames[0]}-{spec.frames[1]}-{run.member.name}-{self.batch_id}"
                     priority = SIMULATE_PRIORITY if spec.kind == "simulate" else 0
                     fut = self.client.submit(run_task, spec, key=key, priority=priority, pure=False, retries=0)
                     self.futures[fut] = spec
@@ -156,7 +159,7 @@ class Batch:
             return
         exc = fut.exception()
         if isinstance(exc, TaskFailed):
-            failure = Failure(spec.name, exc.message, exc.log_path, exc.bad_input)
+            failure = Failure(spec.name, exc.message, exc.log_path, exc.bad_input, exc.start, exc.end)
             tail = "".join(f"\n    | {line}" for line in exc.log_tail.splitlines())
             detail = f"\n  log: {exc.log_path}{tail}"
         else:  # the worker died (KilledWorker) or the task could not be sent: no log of ours
@@ -168,7 +171,8 @@ class Batch:
 
     # ------------------------------------------------------------ Ctrl-C
     def cancel(self) -> None:
-        """Tell running tasks to stop (they poll the batch's cancel event), drop every queued one."""
+        """Set the batch's cancel event: running tasks stop at their next progress call, tasks that
+        start from now on stop at once; wait a little for them, then drop whatever is left."""
         from distributed import Event
 
         try:
@@ -178,9 +182,10 @@ class Batch:
         for run in self.runs.values():
             if run.waiting or self._running(run):
                 run.cancelled = True
-            run.not_run += [f"{s.name} (cancelled)" for s in run.waiting]
+            if run.waiting:
+                run.not_run.append(f"{len(run.waiting)} task(s) not started")
             run.waiting.clear()
-        self.client.cancel(list(self.futures), force=True)
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + CANCEL_WAIT_S
         while any(not f.done() for f in self.futures) and time.monotonic() < deadline:
             time.sleep(POLL_S)
+        self.client.cancel([f for f in self.futures if not f.done()], force=True)

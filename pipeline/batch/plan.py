@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import json
 import re
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -90,7 +91,7 @@ class Member:
 
     @property
     def name(self) -> str:
-        shot = self.shot.name if self.shot is not None else self.shot_path.stem
+        shot = self.shot.name if self.shot is not None else _raw_name(self.shot_path)
         return f"{shot}/{self.label}" if self.wedge else shot
 
     @property
@@ -112,7 +113,7 @@ def plan_members(
                 member.shot = load_shot(path, member.overrides)
             except ShotError as exc:
                 member.problem = str(exc)
-            shot_name = member.shot.name if member.shot is not None else Path(path).stem
+            shot_name = member.shot.name if member.shot is not None else _raw_name(Path(path))
             member.root = out / shot_name / member.label if combo else out / shot_name
             if member.problem is None:
                 _check(member, stages, overwrite)
@@ -122,6 +123,15 @@ def plan_members(
             folders.setdefault(key, member.name)
             members.append(member)
     return members
+
+
+def _raw_name(path: Path) -> str:
+    """[shot].name of a shot that did not validate, as far as it can be read; else the file's stem."""
+    try:
+        name = tomllib.loads(path.read_text())["shot"]["name"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return path.stem
+    return name if isinstance(name, str) and name else path.stem
 
 
 def _check(member: Member, stages: list[str], overwrite: bool) -> None:

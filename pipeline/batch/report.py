@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..cache import CacheError, CacheReader
 from ..cache.writer import atomic_write_bytes
 from .driver import MemberRun
 from .plan import Member
@@ -36,8 +37,9 @@ def summarise(members: list[Member], runs: dict[str, MemberRun]) -> list[Row]:
             rows.append(Row(m.name, "bad input", m.problem, 0.0, "-", str(m.root)))
             continue
         run = runs[m.name]
-        starts = [r["start"] for r in run.results.values()]
-        ends = [r["end"] for r in run.results.values()]
+        spans = [(r["start"], r["end"]) for r in run.results.values()]
+        spans += [(f.start, f.end) for f in run.failures if f.start is not None]
+        starts, ends = [a for a, _ in spans], [b for _, b in spans]
         wall = round(max(ends) - min(starts), 1) if starts else 0.0
         start, end = m.frames
         total = end - start + 1
@@ -57,12 +59,25 @@ def summarise(members: list[Member], runs: dict[str, MemberRun]) -> list[Row]:
         else:
             status, detail = "done", ", ".join(f"{k} {v['status']}" for k, v in run.results.items())
         if run.simulates:
-            done = max(0, min(run.simulated_to, end) - start + 1)
+            done = _complete_frames(m)
         else:
             done = sum(r["frames"] for k, r in run.results.items() if k.startswith(("render ", "vdb ")))
             done = min(done, total) if done else (total if run.results and not run.failures else 0)
         rows.append(Row(m.name, status, detail, wall, f"{done}/{total}", str(m.root)))
     return rows
+
+
+def _complete_frames(m: Member) -> int:
+    """Frames of the member's cache that are complete, by the cache's rules (the unbroken run of
+    valid frames from the first; what --resume and a re-run of the batch start after)."""
+    try:
+        reader = CacheReader(m.root / "cache")
+        if reader.manifest.shot_hash != m.shot.hash:
+            return 0
+        last = reader.last_complete_frame()
+    except CacheError:
+        return 0
+    return 0 if last is None else last - m.frames[0] + 1
 
 
 def format_table(rows: list[Row]) -> str:

@@ -26,6 +26,7 @@ from .plan import TaskSpec
 log = logging.getLogger("tallow")
 LOG_TAIL_LINES = 20
 CANCEL_POLL_S = 1.0  # how often a running task asks whether the batch was cancelled
+TASK_KEY_PREFIX = "tallow-"  # the Dask keys of a batch's tasks (driver.py)
 
 
 def progress_topic(batch_id: str) -> str:
@@ -39,9 +40,10 @@ def cancel_event_name(batch_id: str) -> str:
 class TaskFailed(Exception):
     """A task that did not complete: message, its log file, the log's last lines, bad input or not."""
 
-    def __init__(self, message: str, log_path: str, log_tail: str, bad_input: bool):
-        super().__init__(message, log_path, log_tail, bad_input)
+    def __init__(self, message: str, log_path: str, log_tail: str, bad_input: bool, start: float, end: float):
+        super().__init__(message, log_path, log_tail, bad_input, start, end)
         self.message, self.log_path, self.log_tail, self.bad_input = message, log_path, log_tail, bad_input
+        self.start, self.end = start, end
 
     def __str__(self) -> str:
         return self.message
@@ -67,6 +69,10 @@ class _Reporter:
             pass
         self._polled = 0.0
 
+    def check_cancelled(self) -> None:
+        if self.cancel is not None and self.cancel.is_set():
+            raise TaskCancelled(f"{self.spec.member} {self.spec.name}: cancelled")
+
     def send(self, **msg) -> None:
         if self.worker is not None:
             self.worker.log_event(
@@ -79,10 +85,9 @@ class _Reporter:
         frame = b - total + done if self.spec.kind == "simulate" else a + done - 1  # the frame just completed
         self.send(event="progress", done=done, total=total, frame=frame)
         now = time.monotonic()
-        if self.cancel is not None and now - self._polled > CANCEL_POLL_S:
+        if now - self._polled > CANCEL_POLL_S:
             self._polled = now
-            if self.cancel.is_set():
-                raise TaskCancelled(f"{self.spec.member} {self.spec.name}: cancelled")
+            self.check_cancelled()
 
 
 @contextmanager
@@ -113,16 +118,26 @@ def _tail(path: Path) -> str:
         return ""
 
 
+def _ours_failed(record: logging.LogRecord) -> bool:
+    """False for Dask's "Compute Failed" record of a tallow task (the batch reports it, with its log)."""
+    args = record.args if isinstance(record.args, tuple) else ()
+    return not (str(record.msg).startswith("Compute Failed") and args and str(args[0]).startswith(TASK_KEY_PREFIX))
+
+
 def run_task(spec: TaskSpec) -> dict:
     """Run one task; its result {status: done | skipped, wall_s, log, frames, ...} or TaskFailed."""
     from solver import runtime
 
     runtime.quiet_taichi_import()  # a worker's stdout is the batch's: Taichi's banner goes to stderr
+    worker_log = logging.getLogger("distributed.worker")
+    if _ours_failed not in worker_log.filters:
+        worker_log.addFilter(_ours_failed)
     t0 = time.time()
     dirs = RunDirs(Path(spec.root))
     reporter = _Reporter(spec)
     with _task_log(dirs, spec) as logfile:
         log.info("batch task %s %s on %s: frames %d-%d", spec.member, spec.name, _where(), *spec.frames)
+        reporter.check_cancelled()  # queued when the batch was cancelled
         reporter.send(event="start", log=str(logfile))
         try:
             shot = load_shot(spec.shot_path, spec.overrides)
@@ -135,7 +150,7 @@ def run_task(spec: TaskSpec) -> dict:
             bad = isinstance(exc, ShotError | BadInput | CacheError)
             log.exception("batch task %s %s failed: %s", spec.member, spec.name, exc)
             message = f"{spec.name}: {exc}"
-            raise TaskFailed(message, str(logfile), _tail(logfile), bad) from None
+            raise TaskFailed(message, str(logfile), _tail(logfile), bad, t0, time.time()) from None
         result.update(log=str(logfile), start=t0, end=time.time(), wall_s=round(time.time() - t0, 3))
         log.info("batch task %s %s: %s in %.1f s", spec.member, spec.name, result["status"], result["wall_s"])
         return result
