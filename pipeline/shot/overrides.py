@@ -140,8 +140,10 @@ def _set(doc: dict, ov: Override) -> str | None:
         if last >= len(node):
             return f"an index below {len(node)} ({where} has {len(node)} item(s))"
         node[last] = ov.value
+    elif isinstance(node, list):
+        return f"an array index after {where}, such as {where}.0 ({where} is {_kind(node)})"
     else:
-        return f"a key of a table ({where} is {_kind(node)})"
+        return f"a key name after {where}, not an index ({where} is a table)"
     return None
 
 
