@@ -151,9 +151,11 @@ def _check(member: Member, stages: list[str], overwrite: bool) -> None:
                     "pass --overwrite to replace it or choose another --out"
                 )
         elif member.stages:
-            reader = CacheReader(cache)  # a cache to read: CacheError when there is none
-            if reader.manifest.shot_hash != shot.hash:
-                raise CacheError(f"{cache}: a cache of another shot version; run the simulate stage first")
+            # a cache of this shot to read (CacheError when there is none); as for `tallow render`, the
+            # name must match, not the hash: a render-only batch may change the look with --set
+            reader = CacheReader(cache)
+            if reader.manifest.shot_name != shot.name:
+                raise CacheError(f"{cache}: a cache of shot {reader.manifest.shot_name!r}, not {shot.name!r}")
     except (ShotError, BadInput, CacheError) as exc:
         member.problem = str(exc)
 
