@@ -43,7 +43,7 @@ test: setup
 	$(PY) -m pytest -q --durations=25
 
 test-fast: setup
-	$(PY) -m pytest -q -m "not slow" tests/unit tests/hostile tests/test_architecture.py
+	$(PY) -m pytest -q -m "not slow" tests/unit tests/hostile tests/batch tests/test_architecture.py
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -171,9 +171,14 @@ def _options(spec: TaskSpec, reporter, **kw) -> RunOptions:
 def _simulate(shot: LoadedShot, dirs: RunDirs, spec: TaskSpec, reporter) -> dict:
     start, end = spec.frames
     resume = False
-    if (dirs.cache / "manifest.json").is_file() and not spec.overwrite:
-        reader = CacheReader(dirs.cache)
-        if reader.manifest.shot_hash == shot.hash:
+    if (dirs.cache / "manifest.json").is_file():
+        try:
+            reader = CacheReader(dirs.cache)
+        except CacheError:
+            if not spec.overwrite:
+                raise
+            reader = None  # an unreadable manifest, replaced with --overwrite
+        if reader is not None and reader.manifest.shot_hash == shot.hash:
             last = reader.last_complete_frame()
             if last == end:
                 log.info("simulate: %s is complete (frames %d-%d valid): skipped", dirs.cache, start, end)

@@ -133,9 +133,9 @@ def test_a_failing_member_does_not_stop_the_others(tallow_cmd, shot, tmp_path):
     assert not any(p.name == ".lock" for p in out.rglob(".lock"))
 
 
-def test_ctrl_c_cancels_the_running_tasks_and_closes_the_cluster(tallow_cmd, shot, tmp_path):
+def test_ctrl_c_cancels_the_running_tasks_and_a_rerun_resumes(tallow_cmd, shot, tmp_path):
     out = tmp_path / "batch"
-    argv = [*tallow_cmd, "batch", str(shot), "--set", "shot.frames=[1001, 1200]", "--workers", "2", "--out", str(out)]
+    argv = [*tallow_cmd, "batch", str(shot), "--set", "shot.frames=[1001, 1030]", "--workers", "2", "--out", str(out)]
     argv += ["--wedge", "terms.xsph.epsilon=0.2,0.4"]
     # a shell's background job ignores SIGINT; give the batch the default handler a terminal gives it
     proc = subprocess.Popen(
@@ -162,9 +162,15 @@ def test_ctrl_c_cancels_the_running_tasks_and_closes_the_cluster(tallow_cmd, sho
     while any(_alive(int(pid)) for pid in workers) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not [pid for pid in workers if _alive(int(pid))]  # the cluster's processes are gone
-    # the frames written before Ctrl-C are a valid cache to resume
+    # the frames written before Ctrl-C are a valid cache: the same batch again resumes from them
     frames = sorted(cache.glob("particles.*.npz"))
-    assert frames and frames[-1].name < "particles.1200.npz"
+    assert frames and frames[-1].name < "particles.1030.npz"
+    again = tallow(argv[: len(tallow_cmd)], *argv[len(tallow_cmd) :], "--json")
+    assert again.returncode == 0, again.stderr
+    rows = json.loads(again.stdout)["members"]
+    assert [(r["status"], r["frames"]) for r in rows] == [("done", "30/30")] * 2
+    [log, _] = sorted(cache.parent.glob("logs/batch.simulate.*.log"), key=lambda p: p.stat().st_mtime, reverse=True)
+    assert "resuming from frame" in log.read_text()
 
 
 def _alive(pid: int) -> bool:
