@@ -4,9 +4,16 @@ VENV   ?= .venv
 DEMO_SHOT ?= shots/candle.toml
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb
+# Blender as a Python module, the USD client the suite imports stages with (tests/export/test_blender_client.py).
+# Its own environment: the bpy wheel pins numpy<2, the project needs numpy>=2. bpy is built for CPython 3.11.
+BLENDER_VENV ?= .venv-blender
+BPY_VERSION  := 4.5.18
+BLENDER_STAMP := $(BLENDER_VENV)/.installed
+# the X11/GL client libraries the bpy wheel links against (it bundles the rest), even headless
+BPY_APT_PACKAGES := libx11-6 libxext6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libxt6 libsm6 libice6 libgl1
+APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb $(BPY_APT_PACKAGES)
 
-.PHONY: help setup system venv demo test test-fast lint format bench clean
+.PHONY: help setup system venv blender demo test test-fast lint format bench clean
 
 help:
 	@echo "make demo   - set up (first time) and run the default shot end to end -> out/<shot>/"
@@ -16,10 +23,11 @@ help:
 	@echo "make test-fast - unit and architecture tests (under 3 minutes)"
 	@echo "make bench  - solver benchmark (tables + plots in out/bench/)"
 	@echo "make setup  - system packages (when root on Debian) + virtual environment"
+	@echo "make blender - Blender $(BPY_VERSION) as a Python module in $(BLENDER_VENV)/ (the USD client test)"
 
 setup: system venv
 
-# Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export.
+# Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export, bpy's X11/GL libraries.
 system:
 	@if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
 	  missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -36,10 +44,18 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	@touch $(STAMP)
 
+blender: $(BLENDER_STAMP)
+
+$(BLENDER_STAMP):
+	$(PYTHON) -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/python -m pip install -q --upgrade pip
+	$(BLENDER_VENV)/bin/python -m pip install -q bpy==$(BPY_VERSION)
+	@touch $(BLENDER_STAMP)
+
 demo: setup
 	$(VENV)/bin/tallow run $(DEMO_SHOT) --overwrite
 
-test: setup
+test: setup blender
 	$(PY) -m pytest -q --durations=25
 
 test-fast: setup
@@ -58,4 +74,4 @@ bench: setup
 	$(VENV)/bin/tallow bench solver
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) $(BLENDER_VENV) out .pytest_cache .hypothesis
