@@ -180,3 +180,20 @@ def _alive(pid: int) -> bool:
         return False
     stat = Path(f"/proc/{pid}/stat")
     return stat.exists() and stat.read_text().rsplit(")", 1)[-1].split()[0] != "Z"
+
+
+def test_a_scheduler_address_runs_the_same_tasks_on_that_cluster(tallow_cmd, shot, tmp_path):
+    """--scheduler: the batch is a client of a cluster it did not start (here one on loopback, one
+    worker process), which it leaves running."""
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        out = tmp_path / "batch"
+        proc = tallow(tallow_cmd, "batch", shot, "--scheduler", cluster.scheduler_address, "--out", out, "--json")
+        assert proc.returncode == 0, proc.stderr
+        assert f"scheduler {cluster.scheduler_address}, 1 worker(s)" in proc.stderr
+        [row] = json.loads(proc.stdout)["members"]
+        assert (row["member"], row["status"], row["frames"]) == ("tiny_drop", "done", "4/4")
+        assert len(list((out / "tiny_drop" / "render").glob("tiny_drop.100?.png"))) == 4
+        with Client(cluster) as client:
+            assert len(client.nthreads()) == 1  # the cluster outlives the batch
