@@ -4,6 +4,7 @@ a small liquid cube without gravity (tests/conftest.py `cube_shot`: 216 particle
 
 import numpy as np
 import pytest
+from cpu_sim import dynamic, simulation
 
 CENTRE = 0.01  # the cube's centre on every axis (m)
 
@@ -28,19 +29,6 @@ def contour_toml(points, **keys) -> str:
 name = "c"
 points = {[list(p) for p in points]}
 {extra}"""
-
-
-def simulation(shot):
-    from solver import runtime
-    from solver.simulate import Simulation
-
-    runtime.init("cpu")
-    return Simulation(shot, "cpu")
-
-
-def dynamic(sim, name):
-    s = sim.state
-    return getattr(s, name).to_numpy()[s.n_boundary : s.n]
 
 
 def control_forces(sim, fluid_accel=(0.0, 0.0, 0.0)):

@@ -3,21 +3,9 @@ that sets (solver/terms/phase_change.py)."""
 
 import numpy as np
 import pytest
+from cpu_sim import dynamic, simulation
 
 MELTING_C = 55.0  # paraffin (materials.toml)
-
-
-def simulation(shot):
-    from solver import runtime
-    from solver.simulate import Simulation
-
-    runtime.init("cpu")
-    return Simulation(shot, "cpu")
-
-
-def dynamic(sim, name):
-    s = sim.state
-    return getattr(s, name).to_numpy()[s.n_boundary : s.n]
 
 
 @pytest.mark.parametrize("latent", ["true", "false"])

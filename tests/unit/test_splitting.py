@@ -8,6 +8,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from cpu_sim import dynamic
 
 from pipeline.shot import load_shot
 
@@ -27,11 +28,6 @@ def cube_sim(cube_shot):
 
     runtime.init("cpu")
     return Simulation(cube_shot(SPLIT, temperature_c=60.0, phase="liquid", sound_speed=1.0), "cpu")
-
-
-def dynamic(sim, name):
-    s = sim.state
-    return getattr(s, name).to_numpy()[s.n_boundary : s.n]
 
 
 def split_everything(sim, rng) -> int:

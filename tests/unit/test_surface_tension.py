@@ -5,19 +5,7 @@ import math
 
 import numpy as np
 import pytest
-
-
-def simulation(shot):
-    from solver import runtime
-    from solver.simulate import Simulation
-
-    runtime.init("cpu")
-    return Simulation(shot, "cpu")
-
-
-def dynamic(sim, name):
-    s = sim.state
-    return getattr(s, name).to_numpy()[s.n_boundary : s.n]
+from cpu_sim import dynamic, simulation
 
 
 def roundness(x):
