@@ -125,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="cpu")
 
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
-    b.add_argument("what", choices=["solver", "render", "export", "thread", "control"], help="which benchmark")
+    b.add_argument("what", choices=["solver", "render", "export", "thread", "control", "walls"], help="which benchmark")
     b.add_argument("--particles", type=int, default=100_000, help="render/export: particle count")
     b.add_argument(
         "--sizes",
@@ -137,7 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--shot",
         type=Path,
         help="thread: the shot, run with its [terms.splitting] and without (default shots/thread.toml); "
-        "control: with its [terms.path_control] / [terms.shape_control] and without (default shots/candle_path.toml)",
+        "control: with its [terms.path_control] / [terms.shape_control] and without (default shots/candle_path.toml); "
+        "walls: how much of the melt that leaves the rim runs down the side (default shots/candle.toml)",
     )
     b.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="auto")
     b.add_argument("--out", type=Path, default=Path("out/bench"))
@@ -351,6 +352,7 @@ def cmd_bench(args) -> int:
         "export": "render.export.bench",
         "thread": "pipeline.bench.thread",
         "control": "pipeline.bench.control",
+        "walls": "pipeline.bench.walls",
     }[args.what]
     try:
         mod = importlib.import_module(module)
