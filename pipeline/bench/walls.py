@@ -41,6 +41,16 @@ def floor_height(shot, below: float) -> float:
     return max(tops, default=float(shot.spec.domain.min[1]))
 
 
+def solid_base(shot) -> float:
+    """The lowest base of the shot's box and cylinder objects (the domain's top when it has none)."""
+    bases = [
+        float(o.shape.center[1]) - float(o.shape.height) / 2 if o.shape.type == "cylinder" else float(o.shape.min[1])
+        for o in shot.spec.objects
+        if o.shape.type in ("cylinder", "box")
+    ]
+    return min(bases, default=float(shot.spec.domain.max[1]))
+
+
 def side_contact(cache_dir: str | Path, floor_y: float, reach: float = 2.0) -> dict:
     """Leavers, their mass, the share of it that kept contact with a solid, frame by frame."""
     from scipy.spatial import cKDTree
@@ -105,12 +115,7 @@ def run_cli(args) -> int:
     options = RunOptions(frames=shot.spec.shot.frames, overwrite=True, arch=args.arch)
     sim = run_stages(shot, RunDirs(run_dir), ["simulate"], options)["simulate"]
     wall_s = time.perf_counter() - t0
-    solid_base = min(
-        float(o.shape.center[1]) - float(o.shape.height) / 2 if o.shape.type == "cylinder" else float(o.shape.min[1])
-        for o in shot.spec.objects
-        if o.shape.type in ("cylinder", "box")
-    )
-    figures = side_contact(RunDirs(run_dir).cache, floor_height(shot, solid_base))
+    figures = side_contact(RunDirs(run_dir).cache, floor_height(shot, solid_base(shot)))
     print(f"\nmelt on the walls, shot {shot.name}: {sim.get('particles')} particles, {wall_s:.1f} s")
     print(f"{'frame':>7}{'leavers':>9}{'running':>9}{'kept':>7}{'lost':>7}")
     step = max(1, len(figures["rows"]) // 12)
