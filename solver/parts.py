@@ -14,6 +14,8 @@ and implements only the hooks it uses (the scheme calls a Python hook of every p
 order; the `ti.func` hooks are compiled into the scheme's pair loops with `ti.static`, so a part
 that is not there compiles nothing):
 
+    begin_frame()                             python, at the start of each frame's substeps (a resumed
+                                              run starts its first frame from the same state)
     begin_substep(dt)                         python, right after the neighbour build
     density_extra(i, rho) -> f32              ti.func, added to ρ_i of a liquid particle
     after_density()                           python, density known (solid density, μ)
@@ -67,6 +69,9 @@ class Part:
         return getattr(type(self), hook, None) is not getattr(Part, hook, None)
 
     # ------------------------------------------------------------ hooks (no-ops unless overridden)
+    def begin_frame(self):
+        pass
+
     def begin_substep(self, dt: float):
         pass
 

@@ -111,6 +111,9 @@ class Simulation:
         if not self._primed:
             self.scheme.prime()
             self._primed = True
+        for part in self.parts:
+            if part.has("begin_frame"):
+                part.begin_frame()
         while t_end - self.time > 1e-12:
             limits = self.dt_limits() if self._resume_limits is None else self._resume_limits
             self._resume_limits = None

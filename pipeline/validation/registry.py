@@ -40,6 +40,7 @@ CASES: dict[str, Case] = {
     # walls and rotation
     "film_flow": Case(walls.film_flow, quick=True),
     "spinning_blob": Case(walls.spinning_blob, quick=True),
+    "falling_remnant": Case(walls.falling_remnant, quick=True),
     # heat
     "gaussian_conduction": Case(heat.gaussian_conduction, quick=True),
     "stefan": Case(heat.stefan, quick=True),

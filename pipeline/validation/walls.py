@@ -163,3 +163,98 @@ def spinning_blob(quick: bool, arch: str, viscosity: str = 'laplacian = "weiler"
         round(time.perf_counter() - t0, 2),
         {"kept": {f"t={k:g}": round(v, 5) for k, v in kept.items()}, "viscosity": viscosity.strip()},
     )
+
+
+# ---------------------------------------------------------------- a remnant whose support melts
+REMNANT_SHOT = """
+[shot]
+name = "falling_remnant"
+frames = [1, 100]
+[domain]
+min = [-0.04, 0.0, -0.04]
+max = [0.04, 0.08, 0.04]
+[[objects]]
+name = "block"
+material = "paraffin"
+shape = {{ type = "box", min = [-0.01, 0.02, -0.01], max = [0.01, 0.035, 0.01] }}
+spacing = {spacing}
+temperature_c = 20.0
+phase = "solid"
+[[objects]]
+name = "support"
+material = "butter"
+shape = {{ type = "box", min = [-0.01, 0.01, -0.01], max = [0.01, 0.02, 0.01] }}
+spacing = {spacing}
+temperature_c = 30.0
+phase = "solid"
+# time-lapse: a little heat melts it, and fast
+material_overrides = {{ specific_heat = 50.0, latent_heat = 200.0, conductivity = 10.0 }}
+[[colliders]]
+name = "plate"
+# its top 1.5 mm into the support's box: the support's first particle layer (seeded on the domain's
+# lattice) then lies within the plate particles' kernel support, for the heat
+shape = {{ type = "box", min = [-0.04, 0.0, -0.04], max = [0.04, 0.0115, 0.04] }}
+temperature_c = 80.0
+conductivity = 10.0
+[solver]
+dt_max = 1.0e-3
+[solver.wcsph]
+sound_speed = 3.0
+[terms.conduction]
+[terms.phase_change]
+[terms.ghost]
+friction = 0.5
+[terms.viscosity]
+[terms.rigid_remnants]
+objects = ["block"]
+"""
+PLATE_TOP = 0.0115
+BLOCK_SIZE = 0.02
+
+
+def _block(sim) -> np.ndarray:
+    """The block's particle positions, in id order."""
+    s = sim.state
+    sl = slice(s.n_boundary, s.n)
+    ids, obj, x = s.id.to_numpy()[sl], s.object.to_numpy()[sl], s.position.to_numpy()[sl]
+    block = obj == sim.ctx.objects.index(next(o for o in sim.ctx.objects if o["name"] == "block"))
+    return x[block][np.argsort(ids[block])].astype(np.float64)
+
+
+def falling_remnant(quick: bool, arch: str) -> CaseResult:
+    """A cold paraffin block on a butter support over an 80 °C plate. The support melts and runs off,
+    and the block, a rigid remnant, falls. It must rest within 2 spacings of the plate, having kept
+    its particles' relative positions within 1e-4 of its size all the way down."""
+    spacing = 0.0025
+    t_end = 1.5 if quick else 3.0
+    t0 = time.perf_counter()
+    sim = _simulation(REMNANT_SHOT.format(spacing=spacing), arch)
+    x0 = _block(sim)
+    d0 = np.linalg.norm(x0[:, None] - x0[None], axis=2)
+    distortion, low = 0.0, []
+    steps = 15
+    for k in range(1, steps + 1):
+        sim.advance_to(t_end * k / steps, k)
+        x = _block(sim)
+        distortion = max(
+            distortion, float(np.abs(np.linalg.norm(x[:, None] - x[None], axis=2) - d0).max()) / BLOCK_SIZE
+        )
+        low.append(float(x[:, 1].min()))
+    gap = low[-1] - PLATE_TOP
+    fell = x0[:, 1].min() - low[-1]
+    passed = bool(gap <= 2 * spacing and distortion <= 1e-4 and fell > 0.01 - 2 * spacing)
+    return CaseResult(
+        "falling_remnant",
+        "the block's lowest particle over the plate at the end, in spacings (rigid within 1e-4 and fallen)",
+        gap / spacing,
+        2.0,
+        passed,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {
+            "distortion_over_size": distortion,
+            "fell_m": round(float(fell), 5),
+            "lowest_by_time_m": [round(v, 5) for v in low],
+            "phase_change": sim.stats().get("phase_change"),
+        },
+    )

@@ -51,6 +51,7 @@ def test_hook_order_follows_the_declared_phases():
         "path_control",
         "shape_control",
         "elasticity",
+        "rigid_remnants",
         "ghost",
         "viscosity",
         "surface_tension",

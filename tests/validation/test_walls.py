@@ -28,3 +28,11 @@ def test_the_film_is_no_slip_at_the_plate_and_converges():
     error falling from 8 to 12 layers."""
     result = walls.film_flow(quick=True, arch="cpu")
     assert result.passed, result.details
+
+
+def test_a_remnant_whose_support_melts_falls_rigid_and_rests_on_the_plate():
+    """The support melts off the hot plate; the block, a rigid remnant, comes down onto the plate
+    within 2 spacings of it and keeps its shape within 1e-4 of its size on the way."""
+    result = walls.falling_remnant(quick=True, arch="cpu")
+    assert result.passed, result.details
+    assert result.details["phase_change"]["melted"] > 100  # the support did melt

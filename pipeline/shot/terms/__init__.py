@@ -20,6 +20,7 @@ from .emission import EmissionParams
 from .ghost import GhostParams
 from .phase_change import PhaseChangeParams
 from .radiation import RadiationParams
+from .rigid import RigidRemnantsParams
 from .splitting import SplittingParams
 from .surface_tension import AdhesionParams, SurfaceTensionParams
 from .viscosity import ViscosityParams
@@ -37,6 +38,7 @@ TERMS: dict[str, TermEntry] = {
     "conduction": TermEntry(ConductionParams, "conduction:Conduction"),  # seed eqs. 22-25, Cleary & Monaghan
     "phase_change": TermEntry(PhaseChangeParams, "phase_change:PhaseChange"),  # enthalpy, seed fig. 10
     "elasticity": TermEntry(ElasticityParams, "elasticity:Elasticity"),  # corotated linear SPH
+    "rigid_remnants": TermEntry(RigidRemnantsParams, "rigid:RigidRemnants"),  # Akinci et al. 2012 coupling
     "ghost": TermEntry(GhostParams, "ghost:GhostSph"),  # seed section 3.2.2, Schechter & Bridson 2012
     "viscosity": TermEntry(ViscosityParams, "viscosity:Viscosity"),  # seed eqs. 9/29; Weiler et al. 2018
     "surface_tension": TermEntry(SurfaceTensionParams, "surface_tension:SurfaceTension"),  # Akinci et al. 2013
