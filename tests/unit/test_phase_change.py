@@ -49,9 +49,39 @@ def test_a_particle_that_sets_among_liquid_gets_an_outward_normal(cube_shot):
     h = s.enthalpy.to_numpy()
     h[s.n_boundary + corner] = -1.0e4  # J/kg: far under T_m
     s.enthalpy.from_numpy(h)
+    corner_id = dynamic(sim, "id")[corner]
     sim.advance_to(1.0e-3, 1)
+    corner = int(np.nonzero(dynamic(sim, "id") == corner_id)[0][0])  # the cell-order sort moves particles
     phase, normal = dynamic(sim, "phase"), dynamic(sim, "normal")
     assert phase[corner] == 0 and (np.delete(phase, corner) == 1).all()
     out = (x[corner] - centre) / np.linalg.norm(x[corner] - centre)
     assert np.linalg.norm(normal[corner]) == pytest.approx(1.0, abs=1e-5)
     assert normal[corner] @ out > 0.9
+
+
+WALL = """
+[[colliders]]
+name = "wall"
+shape = { type = "box", min = [0.0, 0.0, 0.0], max = [0.0035, 0.02, 0.02] }
+"""
+
+
+def test_a_particle_that_sets_against_a_wall_takes_the_walls_normal(cube_shot):
+    """The middle particle of the liquid cube's face next to a wall sets alone: with no solid of its own
+    object around, its normal is the wall's (+x, away from it), not the mixed colour field of the wall
+    and the liquid around it."""
+    sim = simulation(
+        cube_shot(WALL + "[terms.phase_change]\nlatent_heat = false\n", temperature_c=70.0, phase="liquid")
+    )
+    s = sim.state
+    x = dynamic(sim, "position")
+    face = x[:, 0] < x[:, 0].min() + 1e-6
+    middle = np.nonzero(face)[0][np.argmin(np.linalg.norm(x[face][:, 1:] - x[face][:, 1:].mean(0), axis=1))]
+    h = s.enthalpy.to_numpy()
+    h[s.n_boundary + middle] = -1.0e4
+    s.enthalpy.from_numpy(h)
+    middle_id = dynamic(sim, "id")[middle]
+    sim.advance_to(1.0e-3, 1)
+    middle = int(np.nonzero(dynamic(sim, "id") == middle_id)[0][0])  # the cell-order sort moves particles
+    assert dynamic(sim, "phase")[middle] == 0
+    assert dynamic(sim, "normal")[middle] @ np.array([1.0, 0.0, 0.0]) > 0.9

@@ -112,3 +112,50 @@ def test_a_resumed_run_equals_the_uninterrupted_one(tmp_path):
         fa, fb = a.read(f), b.read(f)
         for k in fa:
             np.testing.assert_array_equal(fa[k], fb[k], err_msg=f"frame {f} attribute {k}")
+
+
+ON_LIQUID = """
+[shot]
+name = "on_liquid"
+frames = [1, 24]
+[domain]
+min = [-0.04, 0.0, -0.04]
+max = [0.04, 0.08, 0.04]
+[[objects]]
+name = "block"
+material = "paraffin"
+shape = { type = "box", min = [-0.01, 0.02, -0.01], max = [0.01, 0.035, 0.01] }
+spacing = 0.0025
+temperature_c = 20.0
+phase = "solid"
+[[objects]]
+name = "support"
+material = "butter"
+shape = { type = "box", min = [-0.01, 0.01, -0.01], max = [0.01, 0.02, 0.01] }
+spacing = 0.0025
+temperature_c = 36.0
+phase = "liquid"
+[[colliders]]
+name = "plate"
+shape = { type = "box", min = [-0.04, 0.0, -0.04], max = [0.04, 0.01, 0.04] }
+[solver]
+dt_max = 1.0e-3
+[solver.wcsph]
+sound_speed = 3.0
+[terms.ghost]
+friction = 0.5
+[terms.viscosity]
+[terms.rigid_remnants]
+objects = ["block"]
+"""
+
+
+def test_the_liquid_under_a_block_pushes_back_on_it(tmp_path):
+    """Two-way coupling: a block let go on a column of melted butter falls slower than g (measured
+    −0.27 m/s after 0.04 s against free fall's −0.39): the liquid's pressure and drag act on it."""
+    path = tmp_path / "on_liquid.toml"
+    path.write_text(ON_LIQUID)
+    sim = simulation(load_shot(path))
+    sim.advance_to(0.04, 1)
+    v = dynamic(sim, "velocity")[dynamic(sim, "phase") == 0]
+    assert -0.8 * 9.81 * 0.04 < v[:, 1].mean() < 0.0
