@@ -70,21 +70,20 @@ def side_contact(cache_dir: str | Path, floor_y: float, reach: float = 2.0) -> d
         a = reader.read(f, ["id", "position", "phase", "mass"])
         keep = a["phase"] != BOUNDARY
         ids, x, phase, m = a["id"][keep], a["position"][keep].astype(np.float64), a["phase"][keep], a["mass"][keep]
+        for k in np.nonzero((phase == LIQUID) & (x[:, 1] < rim_y))[0]:
+            state.setdefault(int(ids[k]), "running")
+            mass.setdefault(int(ids[k]), float(m[k]))
+        running = np.nonzero(np.isin(ids, [i for i, s in state.items() if s == "running"]))[0]
+        done = (phase[running] == SOLID) | (x[running, 1] < floor)
         solids = x[phase == SOLID]
-        tree = cKDTree(solids) if len(solids) else None
-        for k, i in enumerate(ids.tolist()):
-            st = state.get(i)
-            if st is None and phase[k] == LIQUID and x[k, 1] < rim_y:
-                state[i], mass[i] = "running", float(m[k])
-                st = "running"
-            if st != "running":
-                continue
-            if phase[k] == SOLID or x[k, 1] < floor:
-                state[i] = "kept"
-                continue
-            near = tree is not None and tree.query(x[k], distance_upper_bound=reach * spacing)[0] < np.inf
-            if not near:
-                state[i] = "lost"
+        near = np.zeros(len(running), bool)
+        if len(solids) and len(running):
+            near = cKDTree(solids).query(x[running], distance_upper_bound=reach * spacing)[0] < np.inf
+        for k, finished, touching in zip(running, done, near):
+            if finished:
+                state[int(ids[k])] = "kept"
+            elif not touching:
+                state[int(ids[k])] = "lost"
         counts = {s: sum(1 for v in state.values() if v == s) for s in ("running", "kept", "lost")}
         rows.append({"frame": f, "leavers": len(state)} | counts)
     total = sum(mass.values())

@@ -217,7 +217,7 @@ def _block(sim) -> np.ndarray:
     s = sim.state
     sl = slice(s.n_boundary, s.n)
     ids, obj, x = s.id.to_numpy()[sl], s.object.to_numpy()[sl], s.position.to_numpy()[sl]
-    block = obj == sim.ctx.objects.index(next(o for o in sim.ctx.objects if o["name"] == "block"))
+    block = obj == [o["name"] for o in sim.ctx.objects].index("block")
     return x[block][np.argsort(ids[block])].astype(np.float64)
 
 

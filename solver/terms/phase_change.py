@@ -44,6 +44,7 @@ class PhaseChange(Term):
         self.budget.count_latent_heat(params.latent_heat)
         self.evaporate = bool(params.evaporate)
         self.changed = ti.field(ti.i32, ())
+        self.changed_count = 0  # particles that changed phase in the last substep
         self.vapour = ti.field(ti.i32, ())
         self.vapour_mass = ti.field(ti.f64, ())  # of this substep
         self.vapour_energy = ti.field(ti.f64, ())
@@ -132,7 +133,8 @@ class PhaseChange(Term):
 
     def end_substep(self, dt: float):
         self.transitions()
-        if int(self.changed[None]):
+        self.changed_count = int(self.changed[None])  # read once: rigid remnants re-cluster on it
+        if self.changed_count:
             self.solid_normals()
         vapour = int(self.vapour[None])
         if vapour:

@@ -73,8 +73,11 @@ def clusters_of(x: np.ndarray, obj: np.ndarray, ids: np.ndarray, reach: np.ndarr
         count, comp = connected_components(graph, directed=False)
         label[idx] = comp + base
         base += count
-    order = {c: k for k, c in enumerate(sorted(set(label.tolist()), key=lambda c: ids[label == c].min()))}
-    return np.asarray([order[c] for c in label.tolist()], np.int64)
+    smallest = np.full(base, np.iinfo(np.int64).max)
+    np.minimum.at(smallest, label, ids.astype(np.int64))
+    rank = np.empty(base, np.int64)
+    rank[np.argsort(smallest)] = np.arange(base)
+    return rank[label]
 
 
 @ti.data_oriented
@@ -239,9 +242,10 @@ class RigidRemnants(Term):
                     torque += (s.position[k] - self.centre[c]).cross(s.rigid_force[k])
             rot = quat_matrix(self.quat[c])
             inertia = rot @ self.inertia[c] @ rot.transpose()
+            inertia_inv = rot @ self.inertia_inv[c] @ rot.transpose()
             w = self.omega[c]
             self.vel[c] += dt * force / self.mass[c]
-            self.omega[c] = w + dt * (self.world_inertia_inv(c) @ (torque - w.cross(inertia @ w)))
+            self.omega[c] = w + dt * (inertia_inv @ (torque - w.cross(inertia @ w)))
         self._particle_velocities()
 
     @ti.func
@@ -364,7 +368,7 @@ class RigidRemnants(Term):
             self._move(dt)
             self._contacts()
             self._resolve()
-        if self._phase_change and int(self._phase_change.changed[None]):
+        if self._phase_change and self._phase_change.changed_count:
             self.dirty = True
 
     def stats(self) -> dict:

@@ -51,13 +51,12 @@ class ExplicitViscosity(Term):
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
         self.tables = ctx.require(ObjectTables)
-        ghost_velocity = ctx.ghost_velocity
         self.has_override = params.viscosity is not None
         self.override = float(params.viscosity) if self.has_override else 0.0
         self.morris = params.operator == "morris"
         self.weiler = params.operator == "weiler"
         self.viscous_factor = ctx.solver.viscous_factor
-        self.has_ghost = ghost_velocity is not None  # the ghost term is on: walls take its friction α
+        self.has_ghost = "ghost" in ctx.selected  # the ghost term is on: walls take its friction α
         if self.has_ghost:
             from .ghost import friction_by_object
 
