@@ -29,6 +29,16 @@ class Layout:
     max_h: float
 
 
+def _relaxed(spec, i: int, pts, spacing: float, meshes: dict):
+    """Object i's lattice relaxed (solver/relaxation.py), clear of the colliders."""
+    from . import relaxation
+
+    obj = spec.objects[i]
+    obstacles = [(c.shape, meshes.get(("colliders", k))) for k, c in enumerate(spec.colliders)]
+    rng = np.random.default_rng([spec.shot.seed, i])
+    return relaxation.relax(pts, spacing, obj.seeding, rng, obj.shape, meshes.get(("objects", i)), obstacles)
+
+
 def build_layout(shot: LoadedShot) -> Layout:
     from . import seeding
 
@@ -38,6 +48,7 @@ def build_layout(shot: LoadedShot) -> Layout:
     # an object seeded pre-split (`split_level` l) has the spacing, mass and kernel size of level l
     ratio = (spec.terms.splitting.children + 1) if spec.terms.splitting is not None else 1
     dyn: list[dict] = []
+    seeded_depth: dict[int, np.ndarray] = {}  # each object's particles' depth under its surface
     min_spacing = min(o.spacing for o in spec.objects)
     max_h = sol.support_factor * max(o.spacing for o in spec.objects)
     meshes = {}
@@ -66,7 +77,10 @@ def build_layout(shot: LoadedShot) -> Layout:
         mass0 = mat.density / seeding.lattice_density_sum(sol.kernel, obj.spacing, h0)
         h, mass = sol.support_factor * s, mass0 / float(ratio) ** level  # eqs. 26-27
         liquid = obj.phase == "liquid" or (obj.phase == "auto" and obj.temperature_c >= mat.melting_point_c)
+        if obj.seeding.method == "relaxed":
+            pts = _relaxed(spec, i, pts, s, meshes)
         depth = np.maximum(-seeding.signed_distance(obj.shape, pts, meshes.get(("objects", i))), 0.0)
+        seeded_depth[i] = depth
         dyn.append(
             dict(
                 position=pts,
@@ -152,6 +166,7 @@ def build_layout(shot: LoadedShot) -> Layout:
     b = _sort_by_cell(b, max_h)
     arrays = {k: np.concatenate([b[k], d[k]]) for k in d}
     nb = len(b["id"])
+    _calibrate_relaxed(spec, arrays, nb, rest, seeded_depth)
     arrays["id"] = np.concatenate([np.arange(len(d["id"]), len(d["id"]) + nb), np.arange(len(d["id"]))]).astype(
         np.int64
     )
@@ -164,6 +179,21 @@ def build_layout(shot: LoadedShot) -> Layout:
         min_spacing=min_spacing,
         max_h=max_h,
     )
+
+
+def _calibrate_relaxed(spec, arrays: dict, n_boundary: int, rest: list, depth: dict) -> None:
+    """Relaxed objects' masses from their neighbourhoods, boundary and other objects included
+    (relaxation.calibrated_masses), once every particle is placed."""
+    from . import relaxation
+
+    for i, obj in enumerate(spec.objects):
+        if obj.seeding.method != "relaxed":
+            continue
+        mine = n_boundary + np.flatnonzero(arrays["object"][n_boundary:] == i)
+        h = float(arrays["h"][mine[0]])
+        arrays["mass"][mine] = relaxation.calibrated_masses(
+            arrays["position"], mine, depth[i], spec.solver.kernel, h, rest[i]
+        )
 
 
 def _sort_by_cell(arrays: dict, cell: float) -> dict:
