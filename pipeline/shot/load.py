@@ -19,6 +19,7 @@ from .budget import MAX_PARTICLES  # noqa: F401  (re-exported: the limit lives w
 from .errors import ShotError, ShotProblem
 from .model import Material, MaterialOverrides, ObjectSpec, Shot
 from .overrides import Override, apply_overrides, mark_overridden
+from .profiles import apply_profile
 from .terms.control import CURVE_SUFFIXES
 
 if typing.TYPE_CHECKING:  # numpy is imported where it is used: `tallow check` stays light
@@ -37,10 +38,16 @@ class LoadedShot:
     materials: dict[str, Material] = field(repr=False)  # object name -> resolved material
     assets: dict[str, Path] = field(repr=False)  # key path -> absolute asset path
     hash: str = ""
+    profile: str | None = None  # the [profiles.<name>] whose changes this shot took, if any
 
     @property
     def name(self) -> str:
         return self.spec.shot.name
+
+    @property
+    def run_name(self) -> str:
+        """The default run folder's name: the shot's, with a profile's name after it (candle-preview)."""
+        return self.name if self.profile is None else f"{self.name}-{self.profile}"
 
     def asset(self, key: str) -> Path:
         return self.assets[key]
@@ -77,11 +84,13 @@ def _load(path: Path, overrides: tuple[Override, ...]) -> LoadedShot:
         raise ShotError([ShotProblem(path, "", f"valid TOML: {exc}")]) from None
     except UnicodeDecodeError:
         raise ShotError([ShotProblem(path, "", "a UTF-8 text file")]) from None
+    raw, profiled = apply_profile(raw, overrides, path)
     raw = apply_overrides(raw, overrides, path)
     try:
         spec = Shot.model_validate(_tuplify(raw))
     except ValidationError as exc:
-        raise ShotError([_problem(path, e) for e in _root_causes(exc.errors())]) from None
+        error = ShotError([_problem(path, e) for e in _root_causes(exc.errors())])
+        raise mark_overridden(error, profiled) from None
 
     problems: list[ShotProblem] = []
     _check_names(path, spec, problems)
@@ -93,8 +102,15 @@ def _load(path: Path, overrides: tuple[Override, ...]) -> LoadedShot:
     if not problems:  # meshes count as empty here; the preflight counts them (pipeline/preflight.py)
         problems += budget.problems(path, spec, budget.estimate(spec))
     if problems:
-        raise ShotError(problems)
-    return LoadedShot(path=path.resolve(), spec=spec, materials=materials, assets=assets, hash=_hash(spec, assets))
+        raise mark_overridden(ShotError(problems), profiled)
+    return LoadedShot(
+        path=path.resolve(),
+        spec=spec,
+        materials=materials,
+        assets=assets,
+        hash=_hash(spec, assets),
+        profile=spec.shot.profile if profiled else None,
+    )
 
 
 # ---------------------------------------------------------------- cross-checks

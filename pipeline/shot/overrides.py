@@ -38,6 +38,11 @@ class Override:
     key: tuple[str | int, ...]
     value: object
     text: str
+    origin: str = "--set"  # where it came from, for errors ("" when the text says it: a profile entry)
+
+    @property
+    def described(self) -> str:
+        return f"{self.origin} {self.text}" if self.origin else self.text
 
     @property
     def key_text(self) -> str:
@@ -116,7 +121,7 @@ def apply_overrides(raw: dict, overrides: Sequence[Override], path: Path) -> dic
     for ov in overrides:
         problem = _set(doc, ov)
         if problem is not None:
-            problems.append(ShotProblem(path, f"{ov.key_text} (--set {ov.text})", problem))
+            problems.append(ShotProblem(path, f"{ov.key_text} ({ov.described})", problem))
     if problems:
         raise ShotError(problems)
     return doc
@@ -175,7 +180,7 @@ def _kind(value: object) -> str:
 
 
 def mark_overridden(error: ShotError, overrides: Sequence[Override]) -> ShotError:
-    """The same problems, those at or under an overridden key saying that the value came from --set."""
+    """The same problems, those at or under an overridden key saying where the value came from."""
     if not overrides:
         return error
     marked = []
@@ -183,7 +188,7 @@ def mark_overridden(error: ShotError, overrides: Sequence[Override]) -> ShotErro
         for ov in overrides:
             k = ov.key_text
             if p.key == k or p.key.startswith((k + ".", k + "[")):
-                p = ShotProblem(p.file, f"{p.key} (--set {ov.text})", p.expected, p.got)
+                p = ShotProblem(p.file, f"{p.key} ({ov.described})", p.expected, p.got)
                 break
         marked.append(p)
     return ShotError(marked)
