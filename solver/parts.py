@@ -25,6 +25,8 @@ that is not there compiles nothing):
     after_velocity(dt)                        python, after v* = v + a Δt
     end_substep(dt)                           python, after the position update
     dt_limit() -> (seconds, reason)           python, the largest stable step it allows
+A part with `on_heat_clock` (the heat sources, the budget, the surface field) may run at the heat
+step of `[solver] heat_step = "own"`: several substeps long, bounded by the heat limits alone.
 
 Capacity (classmethods): `max_dynamic(params, dynamic)`, the most dynamic particles the part may make;
 `max_neighbours(params, base)`, the room each neighbour list needs with it.
@@ -63,6 +65,9 @@ class Part:
     fields: dict = {}
     services: tuple = ()
     attributes: tuple = ()
+    # a heat part: with `[solver] heat_step = "own"` its begin/end_substep hooks run only on heat
+    # steps, with the heat step's dt, and its dt_limit bounds the heat step, not the substep
+    on_heat_clock: bool = False
 
     def has(self, hook: str) -> bool:
         """Whether this part implements `hook` (the scheme calls only those)."""

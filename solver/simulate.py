@@ -11,6 +11,7 @@ which the parts measured during the last one).
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import time
@@ -63,6 +64,7 @@ class Simulation:
         # the first substep after a resume takes the limits the uninterrupted run would have taken
         # (measured in its last substep; a fresh prime would measure them one move later)
         self._resume_limits = [tuple(x) for x in meta["next_dt_limits"]] if "next_dt_limits" in meta else None
+        self._resume_heat = [tuple(x) for x in meta["next_heat_limits"]] if "next_heat_limits" in meta else None
         self.reorder_every = shot.spec.solver.reorder_every
         self._threads = runtime.loop_threads()
         self._primed = False
@@ -98,15 +100,39 @@ class Simulation:
         return [getattr(s, n) for n in names]
 
     def dt_limits(self) -> list[tuple[float, str]]:
+        """The next substep's limits: the scheme's and every part's, or, with the heat clock, all but
+        the heat parts' (those bound the heat step: `heat_limits`)."""
+        clocked = self.scheme.heat_clocked
         limits = self.scheme.dt_limits()
-        limits += [p.dt_limit() for p in self.parts]
+        limits += [p.dt_limit() for p in self.parts if not (clocked and p.on_heat_clock)]
         limits.append((self.shot.spec.solver.dt_max, "dt_max"))
         return limits
+
+    def heat_limits(self) -> list[tuple[float, str]]:
+        """The next heat step's limits ([solver] heat_step = "own")."""
+        return [p.dt_limit() for p in self.parts if p.on_heat_clock] + [(self.shot.spec.solver.dt_max, "dt_max")]
+
+    def _heat_step(self, t_end: float, frame: int) -> float:
+        """Start a heat step here: its end, the next heat step's limits split evenly to the frame's end."""
+        limits = self.heat_limits() if self._resume_heat is None else self._resume_heat
+        self._resume_heat = None
+        dt, reason = min(limits)
+        if dt < self.shot.spec.solver.dt_min:
+            raise TimeStepTooSmall(
+                f"frame {frame}: the heat step {dt:.3g} s limited by '{reason}' is "
+                f"below solver.dt_min = {self.shot.spec.solver.dt_min:g} s"
+            )
+        steps = _even_steps(t_end - self.time, dt)
+        end = self.time + (t_end - self.time) / steps if steps > 1 else t_end
+        self.scheme.heat_dt = end - self.time
+        self.binding_limits[f"heat:{reason}"] += 1
+        return end
 
     def advance_to(self, t_end: float, frame: int) -> int:
         """Substeps until `t_end`; returns how many."""
         sol = self.shot.spec.solver
         count = 0
+        self.binding_limits = collections.Counter()  # this frame's substeps by the limit that set their dt
         self.state.choose_loop_order(self._threads)  # at each frame's start: the same in a resumed run
         if not self._primed:
             self.scheme.prime()
@@ -114,17 +140,27 @@ class Simulation:
         for part in self.parts:
             if part.has("begin_frame"):
                 part.begin_frame()
+        clocked = self.scheme.heat_clocked
+        heat_end = self.time  # with the heat clock, each frame's first substep starts a heat step
         while t_end - self.time > 1e-12:
+            horizon = t_end
+            if clocked:
+                if heat_end - self.time <= 1e-12:
+                    heat_end = self._heat_step(t_end, frame)
+                else:
+                    self.scheme.heat_dt = None
+                horizon = heat_end
             limits = self.dt_limits() if self._resume_limits is None else self._resume_limits
             self._resume_limits = None
             dt, reason = min(limits)
-            remaining = t_end - self.time
+            self.binding_limits[reason] += 1
+            remaining = horizon - self.time
             if dt < sol.dt_min:
                 raise TimeStepTooSmall(
                     f"frame {frame}: the time step {dt:.3g} s limited by '{reason}' is "
                     f"below solver.dt_min = {sol.dt_min:g} s"
                 )
-            steps = max(1, math.ceil(remaining / dt - 1e-9))
+            steps = _even_steps(remaining, dt)
             dt = remaining / steps
             if self.reorder_every and self.substeps % self.reorder_every == 0:
                 self.grid.reorder(self.persistent_fields())
@@ -135,7 +171,7 @@ class Simulation:
                 raise type(exc)(f"frame {frame}, substep {self.substeps + 1}: {exc}") from None
             self.substeps += 1
             count += 1
-            self.time = self.time + dt if steps > 1 else t_end
+            self.time = self.time + dt if steps > 1 else horizon
             self.scheme.measure()
             self._check(frame)
         return count
@@ -208,6 +244,8 @@ class Simulation:
             meta["left_domain"] = self.left_domain
         if self._primed:  # the limits the next substep will take (the scheme notes its own step: first)
             meta["next_dt_limits"] = [[float(d), r] for d, r in self.dt_limits() if math.isfinite(d)]
+            if self.scheme.heat_clocked:
+                meta["next_heat_limits"] = [[float(d), r] for d, r in self.heat_limits() if math.isfinite(d)]
         meta |= self.scheme.restart_meta()
         return meta
 
@@ -226,6 +264,11 @@ class Simulation:
 
 
 # ---------------------------------------------------------------- the stage
+def _even_steps(span: float, dt: float) -> int:
+    """How many equal steps of at most `dt` cover `span` (so a frame or heat step ends on its time)."""
+    return max(1, math.ceil(span / dt - 1e-9))
+
+
 def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
     spec = shot.spec
     start, end = spec.shot.frames[0], options.frames[1]
@@ -290,7 +333,8 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
             particle_steps += steps * sim.state.n_dynamic
             writer.write_frame(frame, sim.frame_arrays(), sim.frame_meta())
             if options.progress:
-                options.progress("simulate", k, total, f"substeps {steps}")
+                bound = ", ".join(f"{r} {c}" for r, c in sim.binding_limits.most_common())
+                options.progress("simulate", k, total, f"substeps {steps} ({bound})")
     except (SimulationDiverged, TimeStepTooSmall, ParticleLeftDomain, CapacityExceeded, NeighborOverflow) as exc:
         writer.finalize("failed", {"error": str(exc)})
         raise RunFailure(str(exc)) from None

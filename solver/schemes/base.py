@@ -93,6 +93,19 @@ class SchemeBase(Part):
         self._v2, self._a2, self._bad = ti.field(ti.f32, ()), ti.field(ti.f32, ()), ti.field(ti.i32, ())
         self._outside, self._outside_particle = ti.field(ti.i32, ()), ti.field(ti.i32, ())
         self.last_stats = StepStats(0.0, 0.0, -1)
+        # heat parts on their own step ([solver] heat_step = "own"): the Simulation sets heat_dt to
+        # the heat step's length on the substep that starts one, None on the others
+        self.heat_clocked = ctx.solver.heat_step == "own"
+        self.heat_dt: float | None = None
+
+    def run_hook(self, hook: str, dt: float) -> None:
+        """`hook` of every part in order; a heat part on the heat clock only on a heat step, with its dt."""
+        for t in self.parts:
+            if self.heat_clocked and t.on_heat_clock:
+                if self.heat_dt is not None:
+                    getattr(t, hook)(self.heat_dt)
+            else:
+                getattr(t, hook)(dt)
 
     @classmethod
     def sound_speed_for(cls, shot, layout) -> float:

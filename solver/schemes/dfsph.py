@@ -290,8 +290,7 @@ class Dfsph(SchemeBase):
     def substep(self, dt: float) -> None:
         p = self.params
         self.build_and_density()
-        for t in self.parts:
-            t.begin_substep(dt)
+        self.run_hook("begin_substep", dt)
         for t in self.parts:
             t.after_density()
         liquid = int(self.count[None]) > 0  # nothing to solve without liquid (an elastic solid alone)
@@ -309,8 +308,7 @@ class Dfsph(SchemeBase):
             self.totals["density_iterations"] += it
         self.totals["substeps"] += 1
         self.integrate_position(dt)
-        for t in self.parts:
-            t.end_substep(dt)
+        self.run_hook("end_substep", dt)
         self._last_dt = dt
 
     def dt_limits(self) -> list[tuple[float, str]]:

@@ -126,8 +126,7 @@ class Wcsph(SchemeBase):
 
     def substep(self, dt: float) -> None:
         self.build_and_density()
-        for t in self.parts:
-            t.begin_substep(dt)
+        self.run_hook("begin_substep", dt)
         for t in self.parts:
             t.after_density()
         self.pressure()
@@ -136,8 +135,7 @@ class Wcsph(SchemeBase):
         for t in self.parts:
             t.after_velocity(dt)
         self.integrate_position(dt)
-        for t in self.parts:
-            t.end_substep(dt)
+        self.run_hook("end_substep", dt)
 
     def dt_limits(self) -> list[tuple[float, str]]:
         vmax, amax = self.max_speed(), self.max_accel()  # measured after the last substep (or prime)

@@ -92,6 +92,7 @@ def thermal_rows(objects: tuple, shot) -> list[dict]:
 class HeatBudget(Service):
     name = "heating"
     phase = Phase.HEAT
+    on_heat_clock = True
     fields = {"heat_rate": (ti.f32, 0), "enthalpy": (ti.f64, 0)}
     attributes = (
         Attribute(

@@ -39,6 +39,7 @@ def flat_face_colour(kernel: str, support_factor: float) -> float:
 class SurfaceField(Service):
     name = "surface"
     phase = Phase.HEAT
+    on_heat_clock = True
     fields = {"colour": (ti.f32, 0), "surface_normal": (ti.f32, 3), "surface_area": (ti.f32, 0)}
 
     def __init__(self, ctx):

@@ -56,11 +56,27 @@ def lattice_laplacian_factor(kernel: str, support_factor: float, eta: float) -> 
     return float(np.sum(volume * 2.0 * (-(g[m, 0] ** 2)) * f) / 2.0)
 
 
+def conduction_limit(rows: list[dict], factor: float, spacing: float) -> float:
+    """dt <= f rho c dx^2 / k over every pair that exchanges heat: a particle of an object (its rho c)
+    and an object or collider, at the pair's harmonic-mean conductivity (what the pair sum uses), so a
+    conductive collider binds only as far as the wax it touches lets it. A collider's side is fixed."""
+    limit = float("inf")
+    for a in rows:
+        if a["rho_c"] <= 0 or a["conductivity"] <= 0:
+            continue
+        for b in rows:
+            if b["conductivity"] > 0:
+                k = 2.0 * a["conductivity"] * b["conductivity"] / (a["conductivity"] + b["conductivity"])
+                limit = min(limit, factor * a["rho_c"] * spacing**2 / k)
+    return limit
+
+
 @ti.data_oriented
 class Conduction(Term):
     name = "conduction"
     Params = ConductionParams
     phase = Phase.HEAT
+    on_heat_clock = True
     roles = frozenset({Role.HEAT_SOURCE})
     services = (HeatBudget,)
 
@@ -70,10 +86,7 @@ class Conduction(Term):
         self.eta2 = float(params.eta) ** 2
         self.calibration = 1.0 / lattice_laplacian_factor(ctx.kernels.family, ctx.solver.support_factor, params.eta)
         rows = self.budget.tables.rows
-        objects = [r for r in rows if r["rho_c"] > 0]
-        k_max = max([r["conductivity"] for r in rows] + [0.0])
-        rho_c = min(r["rho_c"] for r in objects)
-        self.limit = (ctx.solver.thermal_factor * rho_c * ctx.min_spacing**2 / k_max) if k_max > 0 else float("inf")
+        self.limit = conduction_limit(rows, ctx.solver.thermal_factor, ctx.min_spacing)
 
     @ti.kernel
     def conduct(self):

@@ -27,6 +27,7 @@ class Emission(Term):
     name = "emission"
     Params = EmissionParams
     phase = Phase.HEAT
+    on_heat_clock = True
     roles = frozenset({Role.HEAT_SOURCE, Role.SURFACE})
     services = (HeatBudget, SurfaceField)
 

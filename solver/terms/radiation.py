@@ -43,6 +43,7 @@ class Radiation(Term):
     name = "radiation"
     Params = RadiationParams
     phase = Phase.HEAT
+    on_heat_clock = True
     roles = frozenset({Role.HEAT_SOURCE, Role.SURFACE})
     services = (HeatBudget, SurfaceField)
 

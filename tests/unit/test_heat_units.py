@@ -82,3 +82,19 @@ def test_latent_heat_delays_melting(cube_shot):
     sim.state.enthalpy.from_numpy(h)
     sim.advance_to(0.1, 2)
     assert (sim.state.phase.to_numpy()[:n] == 1).all()
+
+
+def test_conduction_step_limit_takes_each_pairs_harmonic_mean_conductivity():
+    from solver.terms.conduction import conduction_limit
+
+    wax = {"rho_c": 900.0 * 50.0, "conductivity": 0.21}
+    ceramic = {"rho_c": 0.0, "conductivity": 1.0}  # a collider: fixed temperature, no heat capacity of its own
+    insulated = {"rho_c": 0.0, "conductivity": 0.0}
+    dx, f = 1e-3, 0.1
+    pair = 2 * 0.21 * 1.0 / 1.21  # what the pair sum uses between wax and ceramic, above wax's own 0.21
+    assert conduction_limit([wax, ceramic, insulated], f, dx) == pytest.approx(f * 900 * 50 * dx**2 / pair)
+    assert conduction_limit([wax, insulated], f, dx) == pytest.approx(f * 900 * 50 * dx**2 / 0.21)
+    assert conduction_limit([insulated], f, dx) == float("inf")
+    butter = {"rho_c": 911.0 * 2500.0, "conductivity": 0.17}
+    both = conduction_limit([wax, butter], f, dx)  # wax with wax binds (wax: least rho c per conductivity)
+    assert both == pytest.approx(f * 900 * 50 * dx**2 / 0.21)
