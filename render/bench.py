@@ -29,7 +29,7 @@ from .scene import build_scene
 RESOLUTION = (1280, 720)
 FRAMES = 4  # timed frames per shape, after one warm-up frame (shader compilation)
 SHAPES = ("sphere", "ellipsoid", "anisotropic")
-GOAL_S = 0.5
+GOAL_S = {"sphere": 0.5, "ellipsoid": 0.7, "anisotropic": 0.7}  # seconds per frame on llvmpipe (issue 18)
 
 
 def bench_arrays(count: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -113,6 +113,7 @@ def run_cli(args) -> int:
         BoxShape(type="box", min=(-1.5 * extent, -0.01, -1.5 * extent), max=(1.5 * extent, 0.0, 1.5 * extent)), "plate"
     )
     shapes = [s for s in SHAPES if s in os.environ.get("TALLOW_BENCH_SHAPES", ",".join(SHAPES)).split(",")]
+    load_before = os.getloadavg()[0]
     results = {shape: run_shape(gl, arrays, shape, [plate], FRAMES, out) for shape in shapes}
     columns = ["pre_render", *PASS_ORDER, "readback", "frame"]
     report = {
@@ -120,8 +121,10 @@ def run_cli(args) -> int:
         "resolution": list(RESOLUTION),
         "gl": gl.describe(),
         "cpu_count": os.cpu_count(),
+        # timings on a shared machine move with its load: the 1-minute load average before and after
+        "load_average": [load_before, os.getloadavg()[0]],
         "frames_timed": FRAMES,
-        "goal_s": GOAL_S,
+        "goal_s": {shape: GOAL_S[shape] for shape in shapes},
         "seconds": results,
     }
     (out / "render_bench.json").write_text(json.dumps(report, indent=2))
@@ -139,7 +142,8 @@ def print_table(report: dict, columns: list[str]) -> None:
     table = Table(
         title=f"render: {report['particles']} particles at {report['resolution'][0]}x"
         f"{report['resolution'][1]}, median of {report['frames_timed']} frames, ms "
-        f"({report['gl']}, {report['cpu_count']} CPUs)"
+        f"({report['gl']}, {report['cpu_count']} CPUs, load average {report['load_average'][0]:.2f} -> "
+        f"{report['load_average'][1]:.2f})"
     )
     table.add_column("pass")
     for shape in report["seconds"]:
@@ -148,8 +152,9 @@ def print_table(report: dict, columns: list[str]) -> None:
         table.add_row(col, *(f"{1000 * report['seconds'][s].get(col, 0.0):.1f}" for s in report["seconds"]))
     Console().print(table)
     for shape, row in report["seconds"].items():
-        verdict = "meets" if row["frame"] <= report["goal_s"] else "misses"
-        print(f"{shape}: {row['frame']:.3f} s per frame, {verdict} the {report['goal_s']} s goal")
+        goal = report["goal_s"][shape]
+        verdict = "meets" if row["frame"] <= goal else "misses"
+        print(f"{shape}: {row['frame']:.3f} s per frame, {verdict} the {goal} s goal")
 
 
 def plot(report: dict, columns: list[str], path: Path) -> None:
@@ -166,7 +171,9 @@ def plot(report: dict, columns: list[str], path: Path) -> None:
         vals = np.array([report["seconds"][s].get(part, 0.0) for s in shapes])
         ax.bar(shapes, vals, bottom=bottom, label=part)
         bottom += vals
-    ax.axhline(report["goal_s"], color="k", ls="--", lw=1, label=f"goal {report['goal_s']} s")
+    for k, shape in enumerate(shapes):
+        goal = report["goal_s"][shape]
+        ax.hlines(goal, k - 0.4, k + 0.4, color="k", ls="--", lw=1, label="goal" if k == 0 else None)
     ax.set_ylabel("seconds per frame")
     ax.set_title(
         f"render passes, {report['particles']} particles, {report['resolution'][0]}x"

@@ -35,13 +35,23 @@ def texture(ctx: moderngl.Context, size: tuple[int, int], role: str) -> moderngl
 
 
 class Target:
-    """A framebuffer with named colour textures (and a depth buffer if asked)."""
+    """A framebuffer with named colour textures (and a depth buffer if asked). `coverage`: another
+    target's depth buffer, attached (not owned) so draws can be limited to what it covers."""
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], roles: dict[str, str], depth: bool):
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        size: tuple[int, int],
+        roles: dict[str, str],
+        depth: bool,
+        coverage: Target | None = None,
+    ):
         self.size = size
         self.textures = {name: texture(ctx, size, role) for name, role in roles.items()}
         self.depth = ctx.depth_renderbuffer(size) if depth else None
-        self.fbo = ctx.framebuffer(color_attachments=list(self.textures.values()), depth_attachment=self.depth)
+        self.coverage = coverage.depth if coverage is not None else None
+        attached = self.depth if self.depth is not None else self.coverage
+        self.fbo = ctx.framebuffer(color_attachments=list(self.textures.values()), depth_attachment=attached)
 
     def __getitem__(self, name: str) -> moderngl.Texture:
         return self.textures[name]
@@ -49,6 +59,15 @@ class Target:
     def use_and_clear(self) -> None:
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+
+    def use_and_clear_colour(self) -> None:
+        """Clears the colour only: a coverage depth buffer keeps what another pass drew into it."""
+        self.fbo.use()
+        self.fbo.depth_mask = False
+        try:
+            self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        finally:
+            self.fbo.depth_mask = True
 
     def read(self, name: str) -> np.ndarray:
         """A texture as a numpy array, image rows top first: (h, w) or (h, w, c)."""
@@ -77,6 +96,54 @@ class ScreenPass:
     def draw(self, target: Target, textures: dict[str, moderngl.Texture], uniforms: dict) -> None:
         target.use_and_clear()
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        self.render(textures, uniforms)
+
+    def draw_layer(self, target: Target, layer_depth: float, textures: dict, uniforms: dict) -> None:
+        """Into `target` (not cleared) only where its depth buffer holds exactly `layer_depth`
+        (a mask program wrote it): the early depth test skips every other pixel's shading."""
+        target.fbo.use()
+        self.ctx.disable(moderngl.BLEND)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.depth_func = "=="
+        try:
+            self.render(textures, {**uniforms, "u_layer_z": 2.0 * layer_depth - 1.0})
+        finally:
+            self.ctx.depth_func = "<"
+            self.ctx.disable(moderngl.DEPTH_TEST)
+
+    def draw_covered(self, target: Target, textures: dict, uniforms: dict) -> None:
+        """Clears `target`'s colour and draws only where its depth buffer (the coverage one, or its
+        own) holds something, not the cleared 1.0; without one, everywhere. Uncovered pixels stay 0
+        and cost nothing."""
+        if target.coverage is None and target.depth is None:
+            self.draw(target, textures, uniforms)
+            return
+        target.use_and_clear_colour()
+        self.ctx.disable(moderngl.BLEND)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.depth_func = "!="  # against the far plane, where the cleared buffer stays
+        target.fbo.depth_mask = False
+        try:
+            self.render(textures, {**uniforms, "u_layer_z": 1.0})
+        finally:
+            target.fbo.depth_mask = True
+            self.ctx.depth_func = "<"
+            self.ctx.disable(moderngl.DEPTH_TEST)
+
+    def draw_mask(self, target: Target, textures: dict, uniforms: dict) -> None:
+        """Clears `target` and runs this program, a mask: it writes each pixel's class as its depth."""
+        target.use_and_clear()
+        self.ctx.disable(moderngl.BLEND)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.depth_func = "1"  # always
+        try:
+            self.render(textures, uniforms)
+        finally:
+            self.ctx.depth_func = "<"
+            self.ctx.disable(moderngl.DEPTH_TEST)
+
+    def render(self, textures: dict[str, moderngl.Texture], uniforms: dict) -> None:
+        """Binds `textures` and `uniforms` and draws the screen triangle into the bound framebuffer."""
         for unit, (name, tex) in enumerate(textures.items()):
             if name in self.program:
                 tex.use(location=unit)

@@ -12,6 +12,7 @@ import numpy as np
 from .camera import Camera
 from .gpu import Target
 from .lights import LightRig
+from .passes.antialias import AntialiasPass
 from .passes.colliders import ColliderGeometry, CollidersPass, MeshGeometry, colliders_target
 from .passes.controls import ControlsPass
 from .passes.encode import EncodePass, srgb8_target
@@ -37,6 +38,7 @@ PASS_ORDER = (
     "translucent_shadow_map",
     "shading",
     "flame",
+    "antialias",
     "controls",
 )
 
@@ -57,16 +59,19 @@ class FrameResult:
         return self.encode().read("srgb")[..., :3]
 
     def aovs(self) -> dict[str, np.ndarray]:
-        """beauty (linear RGB), alpha (coverage by wax or colliders), depth (smoothed eye depth,
-        0 = none), normal (view space), thickness."""
+        """beauty (linear RGB), alpha (coverage by wax or colliders, partial at anti-aliased edges),
+        depth (smoothed eye depth, 0 = none), normal (view space), thickness."""
         depth = self.targets["smoothed"].read("depth")
-        covered = (depth > 0) | (self.targets["colliders"].read("depth") > 0)  # as the shading pass decides
+        beauty = self.targets["beauty"].read("beauty")
         return {
-            "beauty": self.beauty(),
-            "alpha": covered.astype(np.float32),
+            "beauty": beauty[..., :3],
+            "alpha": np.ascontiguousarray(beauty[..., 3]),
             "depth": depth,
             "normal": self.targets["normals"].read("normal")[..., :3],
-            "thickness": upsample(self.targets["thickness"].read("thickness"), self.targets["beauty"].size),
+            "thickness": sum(
+                upsample(self.targets[name].read("thickness"), self.targets["beauty"].size)
+                for name in ("thickness", "thickness_interior")
+            ),
         }
 
 
@@ -88,6 +93,8 @@ class Renderer:
         self.size = tuple(resolution or spec.resolution)
         scale = spec.shading.thickness_resolution
         self.thickness_size = (max(1, round(self.size[0] * scale)), max(1, round(self.size[1] * scale)))
+        inner = scale * spec.shading.interior_thickness_scale
+        self.interior_size = (max(1, round(self.size[0] * inner)), max(1, round(self.size[1] * inner)))
         self._by_kind: dict[str, tuple] = {}
         self.colliders = CollidersPass(gl)
         self.smoothing = SmoothingPass(gl, spec.smoothing.filter)
@@ -96,14 +103,18 @@ class Renderer:
         self.encode = EncodePass(gl)
         self.flame = FlamePass(gl)
         self.controls = ControlsPass(gl)
+        self.antialias = AntialiasPass(gl)
         ctx, size = self.ctx, self.size
+        depth = depth_target(ctx, size)
         self.targets = {
-            "depth": depth_target(ctx, size),
-            "smooth_spare": smoothing_target(ctx, size),
+            "depth": depth,
+            "smooth_spare": smoothing_target(ctx, size, coverage=depth),
             "thickness": thickness_target(ctx, self.thickness_size),
-            "normals": normals_target(ctx, size),
+            "thickness_interior": thickness_target(ctx, self.interior_size),
+            "normals": normals_target(ctx, size, coverage=depth),
             "colliders": colliders_target(ctx, size),
-            "beauty": beauty_target(ctx, size),
+            "composite": beauty_target(ctx, size, classes=True),
+            "antialiased": beauty_target(ctx, size, classes=True),
             "srgb8": srgb8_target(ctx, size),
             "shadow": shadow_target(ctx, spec.key_light.shadow_resolution),
             "tsm": tsm_target(ctx, spec.translucency.resolution),
@@ -133,23 +144,27 @@ class Renderer:
         depth_pass, thickness_pass, tsm_pass = self._passes(scene.fluid.kind)
 
         def upload():
-            fluid = SplatGeometry(self.ctx, scene.fluid)
-            surface = fluid if scene.surface is scene.fluid else SplatGeometry(self.ctx, scene.surface)
+            surface = SplatGeometry(self.ctx, scene.surface)
+            interior = SplatGeometry(self.ctx, scene.interior) if scene.interior.count else None
             walls = SplatGeometry(self.ctx, scene.boundary) if scene.boundary.count else None
             meshes = [MeshGeometry(self.ctx, m.vertices, m.normals) for m in scene.meshes]
-            return fluid, surface, ColliderGeometry(meshes, walls)
+            return surface, interior, ColliderGeometry(meshes, walls)
 
-        fluid, surface, colliders = self._timed(t, "upload", upload)
+        surface, interior, colliders = self._timed(t, "upload", upload)
+
+        def thickness():
+            front, tint_depth = T["depth"]["depth"], spec.shading.tint_depth
+            thickness_pass.run(surface, camera, front, tint_depth, T["thickness"])
+            T["thickness_interior"].use_and_clear()
+            if interior is not None:
+                thickness_pass.run(interior, camera, front, tint_depth, T["thickness_interior"])
+
         try:
             self._timed(
                 t, "colliders", lambda: self.colliders.run(colliders, camera, spec.colliders.color, T["colliders"])
             )
             self._timed(t, "depth", lambda: depth_pass.run(surface, camera, T["depth"]))
-            self._timed(
-                t,
-                "thickness",
-                lambda: thickness_pass.run(fluid, camera, T["depth"]["depth"], spec.shading.tint_depth, T["thickness"]),
-            )
+            self._timed(t, "thickness", thickness)
             smoothed = self._timed(
                 t,
                 "smoothing",
@@ -169,7 +184,7 @@ class Renderer:
                 shadow = (light_cam, T["shadow"]["depth"])
             tsm = None
             flame = lights.translucent
-            if flame is not None and spec.translucency.enabled and fluid.count:
+            if flame is not None and spec.translucency.enabled and scene.fluid.count:
                 tsm_cam = TranslucentShadowMapPass.light_camera(flame, bounds, spec.translucency.resolution)
                 self._timed(
                     t,
@@ -180,39 +195,50 @@ class Renderer:
             inputs = {
                 "u_fluid_depth": smoothed["depth"],
                 "u_fluid_normal": T["normals"]["normal"],
-                "u_fluid_position": T["normals"]["position"],
                 "u_thickness": T["thickness"]["thickness"],
                 "u_tint": T["thickness"]["tint"],
+                "u_thickness_interior": T["thickness_interior"]["thickness"],
+                "u_tint_interior": T["thickness_interior"]["tint"],
                 "u_opaque_depth": T["colliders"]["depth"],
                 "u_opaque_normal": T["colliders"]["normal"],
                 "u_opaque_albedo": T["colliders"]["albedo"],
             }
             self._timed(
-                t, "shading", lambda: self.shading.run(inputs, camera, lights, spec, shadow, tsm, radius, T["beauty"])
+                t,
+                "shading",
+                lambda: self.shading.run(inputs, camera, lights, spec, shadow, tsm, radius, T["composite"]),
             )
             if lights.flames and spec.flame.enabled:
                 self._timed(
                     t,
                     "flame",
                     lambda: self.flame.run(
-                        lights.flames, camera, spec, smoothed["depth"], T["colliders"]["depth"], T["beauty"]
+                        lights.flames, camera, spec, smoothed["depth"], T["colliders"]["depth"], T["composite"]
                     ),
+                )
+            # the picture is anti-aliased; the guides drawn over it are not part of it
+            beauty = T["composite"]
+            if spec.antialias.method == "fxaa":
+                beauty = self._timed(
+                    t,
+                    "antialias",
+                    lambda: self.antialias.run(T["composite"]["beauty"], spec.antialias, T["antialiased"]),
                 )
             if scene.controls and spec.controls.show:
                 self._timed(
                     t,
                     "controls",
                     lambda: self.controls.run(
-                        scene.controls, camera, spec, smoothed["depth"], T["colliders"]["depth"], T["beauty"]
+                        scene.controls, camera, spec, smoothed["depth"], T["colliders"]["depth"], beauty
                     ),
                 )
         finally:
-            fluid.release()
-            if surface is not fluid:
-                surface.release()
+            surface.release()
+            if interior is not None:
+                interior.release()
             colliders.release()
-        targets = dict(T, smoothed=smoothed)
-        return FrameResult(targets, t, lambda: self.encode.run(T["beauty"]["beauty"], T["srgb8"]))
+        targets = dict(T, smoothed=smoothed, beauty=beauty)
+        return FrameResult(targets, t, lambda: self.encode.run(beauty["beauty"], T["srgb8"]))
 
     def release(self) -> None:
         for target in self.targets.values():

@@ -23,6 +23,7 @@ CACHE_ATTRIBUTES = ["position", "velocity", "mass", "radius", "h", "density", "t
 class SceneFrame:
     fluid: SplatSet  # every solid and liquid particle: the thickness pass sums them all
     surface: SplatSet  # those that can be seen (interior ones culled): depth, shadow and TSM passes
+    interior: SplatSet  # the culled ones (fluid = surface + interior): their thickness at a lower resolution
     boundary: SplatSet  # collider particles drawn as an opaque surface (colliders.mode = "particles")
     meshes: list[TriangleMesh] = field(default_factory=list)  # colliders.mode = "mesh"
     # drawn over the frame (controls.show); guides, not geometry: not in bounds(), cast no shadow
@@ -45,8 +46,11 @@ def _subset(arrays: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.nda
     return {k: v[mask] for k, v in arrays.items()}
 
 
-def fluid_splats(arrays: dict[str, np.ndarray], spec, melt_by_object: dict[int, float]) -> SplatSet:
-    """Solid and liquid particles as spheres, seed ellipsoids or Yu-Turk ellipsoids."""
+def fluid_splats(
+    arrays: dict[str, np.ndarray], spec, melt_by_object: dict[int, float], shaped: np.ndarray | None = None
+) -> SplatSet:
+    """Solid and liquid particles as spheres, seed ellipsoids or Yu-Turk ellipsoids; only the
+    `shaped` ones (bool; None: all) become ellipsoids, the rest are spheres."""
     if len(arrays["position"]) == 0:
         return empty_splats()
     splat = spec.splats
@@ -55,9 +59,9 @@ def fluid_splats(arrays: dict[str, np.ndarray], spec, melt_by_object: dict[int, 
     tint = particle_tint(arrays["phase"], arrays["temperature"].astype("f8"), melt, spec.shading)
     centres, axes = arrays["position"].astype("f4"), None
     if splat.shape == "ellipsoid":
-        axes = seed_ellipsoids(arrays, radii, splat)
+        axes = seed_ellipsoids(arrays, radii, splat, shaped)
     elif splat.shape == "anisotropic":
-        centres, axes = yu_turk_ellipsoids(arrays["position"], radii, arrays["h"], splat)
+        centres, axes = yu_turk_ellipsoids(arrays["position"], radii, arrays["h"], splat, shaped)
     return SplatSet(np.ascontiguousarray(centres), radii, tint, axes)
 
 
@@ -89,14 +93,17 @@ def build_scene(
     `controls`: the cache's control curves (render.controls.control_curves), kept when shown."""
     boundary = arrays["phase"] == BOUNDARY
     fluid_arrays = _subset(arrays, ~boundary)
-    fluid = fluid_splats(fluid_arrays, spec, melt_by_object or {})
-    surface = fluid
-    if spec.splats.cull_interior and fluid.count:
+    visible = None  # every particle may be seen
+    if spec.splats.cull_interior and len(fluid_arrays["position"]):
         spacing = float(np.median(fluid_arrays["radius"])) * 2  # the sampling spacing
-        surface = fluid.subset(~interior_mask(fluid_arrays["position"], spacing))
+        visible = ~interior_mask(fluid_arrays["position"], spacing)
+    # interior particles only add thickness, the same for a sphere as for its ellipsoid: no shape
+    fluid = fluid_splats(fluid_arrays, spec, melt_by_object or {}, shaped=visible)
+    surface = fluid if visible is None else fluid.subset(visible)
+    interior = empty_splats() if visible is None else fluid.subset(~visible)
     mode = spec.colliders.mode
     walls = (
         boundary_splats(_subset(arrays, boundary), spec, collider_objects) if mode == "particles" else empty_splats()
     )
     shown = list(controls) if spec.controls.show else []
-    return SceneFrame(fluid, surface, walls, list(meshes) if mode == "mesh" else [], shown)
+    return SceneFrame(fluid, surface, interior, walls, list(meshes) if mode == "mesh" else [], shown)

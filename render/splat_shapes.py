@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .neighbours import NeighbourPairs, neighbour_pairs
+from .neighbours import Neighbourhoods, neighbourhoods
 
 TIP_OFFSET = 0.15  # in units of h; the leading particle of a thread has its neighbours behind it
 DENSITY_CLIP = (0.5, 1.5)
@@ -45,44 +45,54 @@ def orthonormal_frame(first: np.ndarray, hint: np.ndarray) -> np.ndarray:
     return np.stack([e0, e1, np.cross(e0, e1)], axis=1)
 
 
-def colour_field_normals(pairs: NeighbourPairs, mass, density, h) -> np.ndarray:
-    """Unit outward normals -grad c / |grad c| (zero where the field is flat)."""
+def colour_field_normals(hoods: Neighbourhoods, mass, density, h) -> np.ndarray:
+    """(R, 3) unit outward normals -grad c / |grad c| of the row particles (zero where the field is flat)."""
     vol = mass / np.maximum(density, 1e-12)
-    r2 = pairs.dist**2
-    hh = h[pairs.i] ** 2
+    r2 = hoods.dist**2
+    hh = (h[hoods.rows] ** 2)[:, None]
     # poly6 gradient: -945 / (32 pi h^9) r (h^2 - r^2)^2 with r = x_i - x_j = -offset; constants
     # cancel in the normalisation
-    w = np.where(r2 < hh, (hh - r2) ** 2, 0.0) * vol[pairs.j]
-    grad = pairs.weighted_sum(w, (0,), (1,), (2,))
+    w = np.where(hoods.valid & (r2 < hh), (hh - r2) ** 2, 0.0) * vol[hoods.j]
+    grad = np.einsum("rk,rkc->rc", w, hoods.offset)
     length = np.linalg.norm(grad, axis=1, keepdims=True)
     return np.where(length > 0, -grad / np.maximum(length, 1e-30), 0.0)
 
 
-def seed_ellipsoids(arrays: dict[str, np.ndarray], radii: np.ndarray, spec) -> np.ndarray:
-    """(N, 3, 3) semi-axis rows for the seed's stretched ellipsoids."""
+def seed_ellipsoids(
+    arrays: dict[str, np.ndarray], radii: np.ndarray, spec, shaped: np.ndarray | None = None
+) -> np.ndarray:
+    """(N, 3, 3) semi-axis rows for the seed's stretched ellipsoids. `shaped`: the particles that may
+    stretch (bool, N; None: all; the visible ones when interior culling is on); the rest are spheres."""
     x = arrays["position"].astype("f8")
     v = arrays["velocity"].astype("f8")
     h = arrays["h"].astype("f8")
+    radii = np.asarray(radii, "f8")
+    axes = np.eye(3)[None] * radii[:, None, None]
     speed = np.linalg.norm(v, axis=1)
-    flow = np.where(speed[:, None] > 0, v / np.maximum(speed, 1e-30)[:, None], [[0.0, -1.0, 0.0]])
     s = np.clip(speed / spec.speed_ref, 0.0, 1.0)
     s = np.where(arrays["phase"] == 1, s, 0.0)  # only liquid stretches
-    # particles that do not stretch are spheres whatever their frame: their neighbours are not
-    # needed (a negative search radius keeps none of their pairs; they stay neighbours of others)
-    pairs = neighbour_pairs(x, np.where(s > 0, h, -1.0))
-    normal = colour_field_normals(pairs, arrays["mass"].astype("f8"), arrays["density"].astype("f8"), h)
+    # particles that do not stretch are spheres whatever their frame: only the others need neighbours
+    stretching = (s > 0) if shaped is None else (s > 0) & shaped
+    rows = np.flatnonzero(stretching)
+    if len(rows) == 0:
+        return axes.astype("f4")
+    hoods = neighbourhoods(x, h, rows)
+    normal = colour_field_normals(hoods, arrays["mass"].astype("f8"), arrays["density"].astype("f8"), h)
+    flow = v[rows] / speed[rows, None]
+    h_rows, s_rows = h[rows], s[rows]
 
-    along = np.einsum("dp,pd->p", pairs.offset, flow[pairs.i])  # neighbour offsets along i's flow
-    mean_offset = pairs.sum(along) / np.maximum(pairs.count(), 1)
+    along = np.einsum("rkc,rc->rk", hoods.offset, flow)  # neighbour offsets along i's flow (0 for padding)
+    mean_offset = along.sum(axis=1) / np.maximum(hoods.count(), 1)
     has_normal = np.linalg.norm(normal, axis=1) > 0
-    tip = (mean_offset < -TIP_OFFSET * h) & has_normal
+    tip = (mean_offset < -TIP_OFFSET * h_rows) & has_normal
 
     long_axis = np.where(tip[:, None], normal, flow)
     hint = np.where(tip[:, None], flow, np.where(has_normal[:, None], normal, [[0.0, 1.0, 0.0]]))
     frame = orthonormal_frame(long_axis, hint + 1e-9 * np.array([[0.3, 0.5, 0.7]]))
-    stretch = 1.0 + np.where(tip, spec.tip_stretch - 1.0, spec.flow_stretch - 1.0) * s
-    lengths = np.stack([stretch, 1 / np.sqrt(stretch), 1 / np.sqrt(stretch)], axis=1) * radii[:, None]
-    return (frame * lengths[:, :, None]).astype("f4")
+    stretch = 1.0 + np.where(tip, spec.tip_stretch - 1.0, spec.flow_stretch - 1.0) * s_rows
+    lengths = np.stack([stretch, 1 / np.sqrt(stretch), 1 / np.sqrt(stretch)], axis=1) * radii[rows, None]
+    axes[rows] = frame * lengths[:, :, None]
+    return axes.astype("f4")
 
 
 DENSE_CELLS_PER_PARTICLE = 64  # occupancy as a dense grid while it has at most this many cells per particle

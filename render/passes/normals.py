@@ -1,6 +1,6 @@
-"""Pass 5: eye-space positions and normals from the smoothed depth (seed §3.6.1, fig. 22).
-Position p(x, y) = (ndc * tan(fov/2) * z, -z); normal = the cross product of the smaller
-one-sided differences in x and y, turned towards the eye."""
+"""Pass 5: eye-space normals from the smoothed depth (seed §3.6.1, fig. 22), from positions
+p(x, y) = (ndc * tan(fov/2) * z, -z): the cross product of the smaller one-sided differences in x
+and y, turned towards the eye. Shading rebuilds the position from the depth the same way."""
 
 from __future__ import annotations
 
@@ -12,9 +12,10 @@ class NormalsPass:
         self.screen = ScreenPass(gl, "normals.frag")
 
     def run(self, depth, camera, target: Target) -> Target:
-        self.screen.draw(target, {"u_depth": depth}, {"u_tan_half": camera.tan_half_fov})
+        self.screen.draw_covered(target, {"u_depth": depth}, {"u_tan_half": camera.tan_half_fov})
         return target
 
 
-def normals_target(ctx, size) -> Target:
-    return Target(ctx, size, {"normal": "vector", "position": "vector"}, depth=False)
+def normals_target(ctx, size, coverage: Target | None = None) -> Target:
+    """`coverage`: the splat depth target: normals are computed only where the fluid is."""
+    return Target(ctx, size, {"normal": "vector"}, depth=False, coverage=coverage)

@@ -4,11 +4,27 @@ translucent-shadow-map scattering; colliders lit and shadowed. Output: linear RG
 
 from __future__ import annotations
 
+import math
+
+import moderngl
 import numpy as np
 
 from ..gpu import ScreenPass, Target
 from ..lights import MAX_POINT_LIGHTS
 from .translucent_shadow_map import TranslucentShadowMapPass
+
+GOLDEN_ANGLE = math.pi * (3 - math.sqrt(5))
+MAX_TSM_SAMPLES = 128  # shading.frag's u_tsm_disc length ([render.translucency] samples' bound)
+
+
+def vogel_disc(samples: int) -> bytes:
+    """The translucency gather's taps on the unit disc: r = sqrt((i + 0.5) / n) at i golden angles
+    (Vogel 1979), even cover with few taps; as the shader's vec2[MAX_TSM_SAMPLES]."""
+    out = np.zeros((MAX_TSM_SAMPLES, 2), "f4")
+    i = np.arange(samples)
+    r, a = np.sqrt((i + 0.5) / samples), i * GOLDEN_ANGLE
+    out[:samples] = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+    return out.tobytes()
 
 
 def _vec3_array(rows, n=MAX_POINT_LIGHTS) -> bytes:
@@ -18,9 +34,24 @@ def _vec3_array(rows, n=MAX_POINT_LIGHTS) -> bytes:
     return out.tobytes()
 
 
+MASK, BACKGROUND, COLLIDER, SEE_THROUGH, WAX = -1, 0, 1, 2, 3  # shading.frag's SHADING_PASS values
+
+
+def class_depth(pixel_class: int) -> float:
+    """The depth the mask program writes for a pixel class (shading.frag's class_depth)."""
+    return 0.125 * (pixel_class + 1)
+
+
 class ShadingPass:
+    """One mask program sorts pixels into classes (background; collider; wax one sees through; wax
+    that hides what is behind it) as depth; each class's program is drawn on its layer only."""
+
     def __init__(self, gl):
-        self.screen = ScreenPass(gl, "shading.frag")
+        self.mask = ScreenPass(gl, "shading.frag", {"SHADING_PASS": str(MASK)})
+        self.classes = {
+            c: ScreenPass(gl, "shading.frag", {"SHADING_PASS": str(c)})
+            for c in (BACKGROUND, COLLIDER, SEE_THROUGH, WAX)
+        }
 
     def run(
         self,
@@ -35,7 +66,6 @@ class ShadingPass:
     ) -> Target:
         """`inputs`: textures by uniform name; `shadow` = (camera, texture) or None;
         `tsm` = (camera, irradiance, position, light) or None."""
-        prog = self.screen.program
         view = camera.view
         sh, tr = spec.shading, spec.translucency
         textures = dict(inputs)
@@ -48,6 +78,10 @@ class ShadingPass:
             "u_shadow_bias": lights.key.shadow_bias * particle_radius,
             "u_shadow_normal_offset": lights.key.shadow_normal_offset * particle_radius,
             "u_shadow_strength": lights.key.shadow_strength,
+            # -1: no filtering (one nearest comparison)
+            "u_shadow_filter_radius": spec.key_light.shadow_filter_radius
+            if spec.key_light.shadow_filter == "pcf"
+            else -1,
             "u_point_count": len(lights.points),
             "u_ior": sh.ior,
             "u_specular": sh.specular,
@@ -84,14 +118,22 @@ class ShadingPass:
         else:
             textures["u_tsm_irradiance"] = textures["u_tsm_position"] = inputs["u_fluid_depth"]
         pos_view = [(view @ np.append(p.position, 1.0))[:3] for p in lights.points]
-        if "u_point_pos" in prog:
-            prog["u_point_pos"].write(_vec3_array(pos_view))
-            prog["u_point_intensity"].write(_vec3_array([p.intensity for p in lights.points]))
-        for name in ("u_point_pos", "u_point_intensity"):
-            u.pop(name, None)
-        self.screen.draw(target, textures, u)
+        for screen in self.classes.values():
+            prog = screen.program
+            if "u_point_pos" in prog:
+                prog["u_point_pos"].write(_vec3_array(pos_view))
+                prog["u_point_intensity"].write(_vec3_array([p.intensity for p in lights.points]))
+            if "u_tsm_disc" in prog:
+                prog["u_tsm_disc"].write(vogel_disc(tr.samples))
+        self.mask.draw_mask(target, textures, u)
+        for pixel_class, screen in self.classes.items():
+            screen.draw_layer(target, class_depth(pixel_class), textures, u)
         return target
 
 
-def beauty_target(ctx, size) -> Target:
-    return Target(ctx, size, {"beauty": "vector"}, depth=False)
+def beauty_target(ctx, size, classes: bool = False) -> Target:
+    """Linear RGB and coverage alpha; bilinear filtering for the anti-aliasing pass's taps.
+    `classes`: with the depth buffer the shading pass keeps its pixel classes in."""
+    target = Target(ctx, size, {"beauty": "vector"}, depth=classes)
+    target["beauty"].filter = (moderngl.LINEAR, moderngl.LINEAR)
+    return target

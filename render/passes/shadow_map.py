@@ -1,6 +1,7 @@
 """Pass 6a: shadow map from the key light (Williams 1978; seed §3.6.1 "self-shadows" of solidified
 particles). An orthographic camera along the light direction covers the scene; fluid splats and
-colliders write their eye depth from the light. Shading compares with 3x3 PCF and a bias of
+colliders write their eye depth from the light. Shading compares with percentage-closer filtering
+(`shadow_filter_radius` texels each side, each comparison bilinearly weighted) and a bias of
 `shadow_bias` particle radii."""
 
 from __future__ import annotations

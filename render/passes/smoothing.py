@@ -6,6 +6,7 @@
   nearer samples (z_j < z_i - delta) dropped, farther ones (z_j > z_i + delta) clamped to
   z_i + mu, so depth discontinuities survive while surfaces are smoothed.
 The kernel radius is `radius` particle radii in world space, projected at each pixel's depth.
+Both ping-pong targets carry the splat depth buffer, so only pixels the fluid covers are filtered.
 """
 
 from __future__ import annotations
@@ -43,10 +44,11 @@ class SmoothingPass:
         src, dst = depth, spare
         for _ in range(spec.iterations):
             for direction in ((1, 0), (0, 1)):
-                self.screen.draw(dst, {"u_depth": src["depth"]}, {**uniforms, "u_dir": direction})
+                self.screen.draw_covered(dst, {"u_depth": src["depth"]}, {**uniforms, "u_dir": direction})
                 src, dst = dst, src
         return src
 
 
-def smoothing_target(ctx, size) -> Target:
-    return Target(ctx, size, {"depth": "depth"}, depth=False)
+def smoothing_target(ctx, size, coverage: Target | None = None) -> Target:
+    """`coverage`: the splat depth target, whose depth buffer limits the filter to the fluid's pixels."""
+    return Target(ctx, size, {"depth": "depth"}, depth=False, coverage=coverage)

@@ -8,8 +8,9 @@ in vec2 v_uv;
 
 uniform sampler2D u_fluid_depth;    // smoothed eye depth, 0 = none
 uniform sampler2D u_fluid_normal;   // view space
-uniform sampler2D u_fluid_position; // view space
 uniform sampler2D u_thickness;
+uniform sampler2D u_thickness_interior;  // the interior particles' share, at a lower resolution
+uniform sampler2D u_tint_interior;
 uniform sampler2D u_tint;           // rgb x w, w
 uniform sampler2D u_opaque_depth;
 uniform sampler2D u_opaque_normal;
@@ -26,6 +27,7 @@ uniform mat4 u_shadow_proj;
 uniform float u_shadow_bias;        // m
 uniform float u_shadow_normal_offset; // m: receivers look up the map this far out along their normal
 uniform float u_shadow_strength;
+uniform int u_shadow_filter_radius; // PCF texels each side (0: one bilinear comparison); -1: no filter
 
 #define MAX_POINT_LIGHTS 4
 uniform int u_point_count;
@@ -50,6 +52,7 @@ uniform vec3 u_tsm_light_pos;       // world
 uniform float u_tsm_texel_scale;    // texel width per metre of distance from the light
 uniform float u_tsm_filter_radius;  // m
 uniform int u_tsm_samples;
+uniform vec2 u_tsm_disc[128];       // the gather's taps on the unit disc (a Vogel spiral, from the CPU)
 uniform vec3 u_sigma_a;
 uniform vec3 u_sigma_s;
 uniform float u_tsm_strength;
@@ -57,11 +60,20 @@ uniform float u_tsm_strength;
 layout(location = 0) out vec4 out_color;
 
 const float PI = 3.14159265;
-const float GOLDEN_ANGLE = 2.39996323;
+// below this the body hides what is behind it: under 1/4096 of it passes, less than one 8-bit
+// level even where the background is 16 times over-exposed
+const float INVISIBLE_TRANSMITTANCE = 1.0 / 4096.0;
 
 // Normal-offset lookup (Holbert 2011): the receiver is the smoothed surface, the shadow map holds
 // the raw splats, whose bumps stand out of it; seen from a light nearly along a column of splats
 // the smoothed point lies inside them and would shadow itself in dots, one per particle layer.
+// Percentage-closer filtering (Reeves et al. 1987) over (2r + 1)^2 bilinearly weighted comparisons,
+// gathered as the (2r + 2)^2 texels they touch: edge texels weigh the lookup's fraction, inner 1.
+bool lit_by(ivec2 t, float receiver) {
+    float occluder = texelFetch(u_shadow_map, clamp(t, ivec2(0), textureSize(u_shadow_map, 0) - 1), 0).r;
+    return occluder <= 0.0 || receiver <= occluder + u_shadow_bias;
+}
+
 float key_visibility(vec3 world, vec3 normal_view) {
     if (!u_shadow_on) return 1.0;
     world += mat3(u_view_inv) * normal_view * u_shadow_normal_offset;
@@ -69,14 +81,23 @@ float key_visibility(vec3 world, vec3 normal_view) {
     vec4 clip = u_shadow_proj * lv;
     vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) return 1.0;
-    vec2 texel = 1.0 / vec2(textureSize(u_shadow_map, 0));
+    vec2 st = uv * vec2(textureSize(u_shadow_map, 0));
+    float receiver = -lv.z;
+    int r = u_shadow_filter_radius;
+    if (r < 0) return lit_by(ivec2(st), receiver) ? 1.0 : 1.0 - u_shadow_strength;
+    st -= 0.5;  // texel centres
+    ivec2 base = ivec2(floor(st));
+    vec2 f = st - floor(st);
     float lit = 0.0;
-    for (int i = -1; i <= 1; ++i)
-        for (int j = -1; j <= 1; ++j) {  // 3x3 percentage-closer filtering
-            float occluder = texture(u_shadow_map, uv + vec2(i, j) * texel).r;
-            lit += (occluder <= 0.0 || -lv.z <= occluder + u_shadow_bias) ? 1.0 : 0.0;
+    for (int j = -r; j <= r + 1; ++j) {
+        float wy = j == -r ? 1.0 - f.y : (j == r + 1 ? f.y : 1.0);
+        for (int i = -r; i <= r + 1; ++i) {
+            float wx = i == -r ? 1.0 - f.x : (i == r + 1 ? f.x : 1.0);
+            lit += lit_by(base + ivec2(i, j), receiver) ? wx * wy : 0.0;
         }
-    return 1.0 - u_shadow_strength * (1.0 - lit / 9.0);
+    }
+    float taps = float(2 * r + 1);
+    return 1.0 - u_shadow_strength * (1.0 - lit / (taps * taps));
 }
 
 vec3 environment(vec3 dir_view) {
@@ -112,22 +133,28 @@ vec3 translucency(vec3 world) {
     float radius_px = u_tsm_filter_radius / texel_m;
     float tap_area = PI * radius_px * radius_px / float(u_tsm_samples) * texel_m * texel_m;
     vec3 sum = vec3(0.0);
+    Dipole profile = dipole_setup(u_sigma_a, u_sigma_s, u_ior);
+    ivec2 last = textureSize(u_tsm_position, 0) - 1;
     for (int i = 0; i < u_tsm_samples; ++i) {  // Vogel disc: even cover with few taps
-        float r = sqrt((float(i) + 0.5) / float(u_tsm_samples)) * radius_px / res;
-        float a = float(i) * GOLDEN_ANGLE;
-        vec2 q = uv + r * vec2(cos(a), sin(a));
-        vec4 entry = texture(u_tsm_position, q);
+        // nearest texel, clamped to the edge (the map's own sampling, without the filter unit)
+        ivec2 q = clamp(ivec2(floor((uv + u_tsm_disc[i] * radius_px / res) * res)), ivec2(0), last);
+        vec4 entry = texelFetch(u_tsm_position, q, 0);
         if (entry.w < 0.5) continue;
-        vec3 E = texture(u_tsm_irradiance, q).rgb;
-        sum += E * dipole_rd(length(world - entry.xyz), u_sigma_a, u_sigma_s, u_ior) * tap_area;
+        vec3 E = texelFetch(u_tsm_irradiance, q, 0).rgb;
+        sum += E * dipole_rd(length(world - entry.xyz), profile) * tap_area;
     }
     return u_tsm_strength * sum / PI;
 }
 
-vec3 shade_opaque(ivec2 p) {
-    float z = texelFetch(u_opaque_depth, p, 0).r;
+float body_thickness() { return texture(u_thickness, v_uv).r + texture(u_thickness_interior, v_uv).r; }
+
+vec3 eye_position(ivec2 p, float z) {
     vec2 ndc = (vec2(p) + 0.5) / vec2(textureSize(u_opaque_depth, 0)) * 2.0 - 1.0;
-    vec3 pos = vec3(ndc * u_tan_half * z, -z);
+    return vec3(ndc * u_tan_half * z, -z);
+}
+
+vec3 shade_opaque(ivec2 p) {
+    vec3 pos = eye_position(p, texelFetch(u_opaque_depth, p, 0).r);
     vec3 n = normalize(texelFetch(u_opaque_normal, p, 0).xyz);
     vec3 albedo = texelFetch(u_opaque_albedo, p, 0).rgb;
     vec3 world = (u_view_inv * vec4(pos, 1.0)).xyz;
@@ -136,28 +163,54 @@ vec3 shade_opaque(ivec2 p) {
     return albedo * diffuse;
 }
 
+// Pixel classes. The mask program writes each pixel's class as its depth; each class's program then
+// runs on its own pixels only, the others rejected by the early depth test. llvmpipe runs both sides
+// of every branch, so one program for all pixels would pay for the wax's lighting on the background.
+#define CLASS_BACKGROUND 0   // nothing in front of the background
+#define CLASS_COLLIDER 1     // a collider, no wax in front of it
+#define CLASS_SEE_THROUGH 2  // wax through which what is behind it shows
+#define CLASS_WAX 3          // wax that hides what is behind it
+#define MASK_PASS -1         // SHADING_PASS of the mask program
+
+float class_depth(int c) { return 0.125 * float(c + 1); }  // each class its own exact (binary) depth
+
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
     float zf = texelFetch(u_fluid_depth, p, 0).r;
     float zo = texelFetch(u_opaque_depth, p, 0).r;
     bool has_opaque = zo > 0.0;
+    float coverage = (zf > 0.0 || has_opaque) ? 1.0 : 0.0;  // the EXR's alpha
+#if SHADING_PASS == MASK_PASS
     bool has_fluid = zf > 0.0 && (!has_opaque || zf < zo);
-    vec3 behind = has_opaque ? shade_opaque(p) : u_background;
-    if (!has_fluid) { out_color = vec4(behind * (has_opaque ? u_exposure : 1.0), 1.0); return; }
-
-    vec3 pos = texelFetch(u_fluid_position, p, 0).xyz;
+    // what lies behind is shaded only where it shows through the body
+    vec3 transmit = exp(-u_absorption * body_thickness());
+    bool shows = max(transmit.r, max(transmit.g, transmit.b)) > INVISIBLE_TRANSMITTANCE;
+    int surround = has_opaque ? CLASS_COLLIDER : CLASS_BACKGROUND;
+    gl_FragDepth = class_depth(!has_fluid ? surround : (shows ? CLASS_SEE_THROUGH : CLASS_WAX));
+    out_color = vec4(0.0);
+#elif SHADING_PASS == CLASS_BACKGROUND
+    out_color = vec4(u_background, coverage);
+#elif SHADING_PASS == CLASS_COLLIDER
+    out_color = vec4(shade_opaque(p) * u_exposure, coverage);
+#else
+    vec3 pos = eye_position(p, zf);
     vec3 n = normalize(texelFetch(u_fluid_normal, p, 0).xyz);
     vec3 v = normalize(-pos);
     vec3 world = (u_view_inv * vec4(pos, 1.0)).xyz;
-    vec4 tint_acc = texture(u_tint, v_uv);  // thickness and tint may be stored at a lower resolution
+    // thickness and tint may be stored at lower resolutions
+    vec4 tint_acc = texture(u_tint, v_uv) + texture(u_tint_interior, v_uv);
     vec3 tint = tint_acc.a > 0.0 ? tint_acc.rgb / tint_acc.a : vec3(1.0);
-    float thickness = texture(u_thickness, v_uv).r;
-
+    vec3 transmit = exp(-u_absorption * body_thickness());
+#if SHADING_PASS == CLASS_SEE_THROUGH
+    vec3 behind = has_opaque ? shade_opaque(p) : u_background;
+#else
+    vec3 behind = vec3(0.0);
+#endif
     vec3 diffuse, specular;
     direct_light(pos, n, v, key_visibility(world, n), diffuse, specular);
-    vec3 transmit = exp(-u_absorption * thickness);
     vec3 body = behind * transmit + tint * diffuse * (1.0 - transmit) + tint * translucency(world);
     float F = fresnel_schlick(dot(n, v), fresnel_f0(u_ior));
     vec3 color = (1.0 - F) * body + F * environment(reflect(-v, n)) + u_specular * specular;
-    out_color = vec4(color * u_exposure, 1.0);
+    out_color = vec4(color * u_exposure, coverage);
+#endif
 }

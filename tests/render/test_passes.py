@@ -202,9 +202,7 @@ def test_normals_of_a_plane_are_its_normal(gl, tilt_deg):
     target = normals_target(gl.ctx, (64, 64))
     NormalsPass(gl).run(src["depth"], cam, target)
     n = target.read("normal")[..., :3]
-    p = target.read("position")[..., :3]
     assert np.allclose(n[2:-2, 2:-2], [np.sin(t), 0.0, np.cos(t)], atol=1e-3)
-    assert np.allclose(-p[..., 2], z, rtol=1e-6)
     src.release()
     target.release()
 

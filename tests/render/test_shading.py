@@ -8,7 +8,9 @@ from pipeline.shot.model import BoxShape
 from render.collider_meshes import shape_mesh
 from render.stage import render_arrays
 
-OFF = {"translucency": {"enabled": False}}
+# translucency off; anti-aliasing off where two renders are compared pixel by pixel (its blend
+# follows each image's own edges)
+OFF = {"translucency": {"enabled": False}, "antialias": {"method": "none"}}
 
 
 def render(gl, name, arrays, **overrides):
@@ -61,9 +63,11 @@ def test_shadow_map_darkens_the_slab(gl, case_arrays):
 def test_translucent_shadow_map_lights_thin_wax_from_behind(gl):
     arrays = cases.resting_pool()
     flame_behind = ({"name": "flame", "position": (0.0, 0.006, -0.06), "intensity": 0.003},)
-    base = dict(lights=flame_behind, colliders={"mode": "none"}, key_light={"intensity": 0.0})
+    base = dict(
+        lights=flame_behind, colliders={"mode": "none"}, key_light={"intensity": 0.0}, antialias=OFF["antialias"]
+    )
     with_tsm = render(gl, "resting_pool", arrays, **base)
-    without = render(gl, "resting_pool", arrays, **base, **OFF)
+    without = render(gl, "resting_pool", arrays, **base, translucency=OFF["translucency"])
     assert "translucent_shadow_map" in with_tsm.timings
     mask = with_tsm.aovs()["depth"] > 0
     gain = with_tsm.beauty()[mask].sum(1) - without.beauty()[mask].sum(1)
@@ -148,9 +152,7 @@ def test_convex_lattice_body_does_not_shadow_itself_unless_the_offset_is_off(gl,
 
 
 def _flame_render(gl, arrays, light, **flame):
-    spec = cases.case_spec(
-        "hot_cold_pair", lights=({"name": "f", **light},), flame=flame, translucency={"enabled": False}
-    )
+    spec = cases.case_spec("hot_cold_pair", lights=({"name": "f", **light},), flame=flame, **OFF)
     result = render_arrays(gl, arrays, spec, melt_by_object=cases.MELT_C, collider_objects={1})
     return result.beauty(), result.aovs()["depth"], spec
 

@@ -60,25 +60,48 @@ def test_seed_ellipsoids_stretch_along_the_flow_and_rest_as_spheres():
     assert np.allclose(np.prod(lengths, axis=1), radii**3, rtol=1e-4)  # volume kept
 
 
-def test_neighbour_pairs_match_brute_force_with_per_particle_radii():
-    from render.neighbours import neighbour_pairs
+@pytest.mark.parametrize("width", [None, 4])  # 4: every block overflows and is asked again wider
+def test_neighbourhoods_match_brute_force_with_per_particle_radii(monkeypatch, width):
+    from render import neighbours
 
+    if width is not None:
+        monkeypatch.setattr(neighbours, "FIRST_WIDTH", width)
     rng = np.random.default_rng(4)
-    x = rng.uniform(0, 0.05, (300, 3))
-    radius = rng.uniform(0.004, 0.012, 300)
-    radius[::7] = -1.0  # no pairs of their own, still neighbours of others
-    pairs = neighbour_pairs(x, radius)
+    n = 400
+    x = rng.uniform(0, 0.03, (n, 3))
+    x[1] = x[0]  # a duplicate position: still a neighbour, never itself
+    radius = rng.uniform(0.004, 0.012, n)
+    rows = np.flatnonzero(rng.uniform(size=n) < 0.7)
+    hoods = neighbours.neighbourhoods(x, radius, rows)
     d = np.linalg.norm(x[None, :, :] - x[:, None, :], axis=2)
-    want = (d <= radius[:, None]) & ~np.eye(300, dtype=bool)
+    want = (d <= radius[:, None]) & ~np.eye(n, dtype=bool)
+    want[np.setdiff1d(np.arange(n), rows)] = False
     got = np.zeros_like(want)
-    got[pairs.i, pairs.j] = True
-    assert len(pairs.i) == want.sum() and np.array_equal(got, want)
-    assert np.allclose(pairs.offset.T, x[pairs.j] - x[pairs.i]) and np.allclose(pairs.dist, d[pairs.i, pairs.j])
-    assert np.array_equal(pairs.count(), want.sum(1))
-    w = rng.uniform(size=len(pairs.i))
-    expect = np.zeros((300, 2))
-    np.add.at(expect, pairs.i, np.stack([w * pairs.offset[0], w * pairs.offset[1] * pairs.offset[2]], 1))
-    assert np.allclose(pairs.weighted_sum(w, (0,), (1, 2)), expect)
+    i, j = hoods.pairs()
+    got[i, j] = True
+    assert len(i) == want.sum() > 8 * len(rows) and np.array_equal(got, want)
+    assert np.allclose(hoods.offset[hoods.valid], x[j] - x[i]) and np.allclose(hoods.dist[hoods.valid], d[i, j])
+    assert np.array_equal(hoods.count(), want[rows].sum(1))
+    assert not hoods.offset[~hoods.valid].any() and not hoods.dist[~hoods.valid].any()
+
+
+def test_yu_turk_covariance_matches_the_brute_force_sum():
+    from render.anisotropy import weighted_covariance
+    from render.neighbours import neighbourhoods
+
+    rng = np.random.default_rng(5)
+    n = 500
+    x = rng.uniform(0, 0.04, (n, 3)) * np.array([1.0, 0.3, 1.0])  # flattened: anisotropic neighbourhoods
+    search = rng.uniform(0.006, 0.01, n)
+    rows = np.arange(0, n, 3)
+    mean, cov = weighted_covariance(neighbourhoods(x, search, rows), search)
+    for k, i in enumerate(rows):
+        d = np.linalg.norm(x - x[i], axis=1)
+        w = np.where(d <= search[i], 1.0 - (d / search[i]) ** 3, 0.0)  # the particle itself: weight 1
+        xw = (w[:, None] * x).sum(0) / w.sum()
+        c = (w[:, None, None] * (x - xw)[:, :, None] * (x - xw)[:, None, :]).sum(0) / w.sum()
+        assert np.allclose(mean[k], xw - x[i], rtol=1e-5, atol=1e-12)
+        assert np.allclose(cov[k], c, rtol=1e-5, atol=1e-5 * np.abs(c).max())
 
 
 @pytest.mark.parametrize("spread", [False, True])

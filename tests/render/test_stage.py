@@ -88,7 +88,14 @@ def test_stage_writes_frames_aovs_and_contact_sheet(tmp_path, caplog):
     assert rgba.shape == (64, 96, 4) and z.shape == (64, 96)
     covered = z > 0
     alpha = rgba[..., 3]
-    assert set(np.unique(alpha)) <= {0.0, 1.0} and (alpha[covered] == 1).all() and (alpha == 0).any()
+    assert alpha.min() >= 0 and alpha.max() <= 1 and (alpha[covered] == 1).mean() > 0.9 and (alpha == 0).any()
+    # anti-aliased edges: partial coverage only within 2 pixels of where coverage changes
+    from scipy.ndimage import maximum_filter, minimum_filter
+
+    inside = alpha >= 0.5
+    edge = maximum_filter(inside, size=5) & ~minimum_filter(inside, size=5)
+    partial = (alpha > 0) & (alpha < 1)
+    assert partial.any() and not (partial & ~edge).any()
     # the thickness buffer is half size: silhouette pixels may round either way
     assert covered.any() and (thickness[covered] > 0).mean() > 0.8 and (thickness[~covered] == 0).mean() > 0.8
 
