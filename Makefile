@@ -13,7 +13,7 @@ BLENDER_STAMP := $(BLENDER_VENV)/.installed
 BPY_APT_PACKAGES := libx11-6 libxext6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libxt6 libsm6 libice6 libgl1
 APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb $(BPY_APT_PACKAGES)
 
-.PHONY: help setup system venv blender demo test test-fast lint format bench clean
+.PHONY: help setup system venv blender demo test test-fast lint format bench sheets clean
 
 help:
 	@echo "make demo   - set up (first time) and run the default shot end to end -> out/<shot>/"
@@ -22,6 +22,7 @@ help:
 	@echo "make format - ruff format and the safe ruff fixes"
 	@echo "make test-fast - unit and architecture tests (under 3 minutes)"
 	@echo "make bench  - solver benchmark (tables + plots in out/bench/)"
+	@echo "make sheets - run the hero shots (final profile) and copy their contact sheets to docs/images/ (the README's)"
 	@echo "make setup  - system packages (when root on Debian) + virtual environment"
 	@echo "make blender - Blender $(BPY_VERSION) as a Python module in $(BLENDER_VENV)/ (the USD client test)"
 
@@ -72,6 +73,16 @@ format: setup
 
 bench: setup
 	$(VENV)/bin/tallow bench solver
+
+# the README's contact sheets: each hero shot run end to end (simulate, render) at its final profile
+SHEET_SHOTS ?= shots/candle.toml shots/wax_block_lamp.toml shots/wax_slope.toml
+sheets: setup
+	@mkdir -p docs/images
+	@for shot in $(SHEET_SHOTS); do \
+	  name=$$(basename $$shot .toml); \
+	  $(VENV)/bin/tallow run $$shot --stages simulate,render --overwrite || exit 1; \
+	  cp out/$$name/render/$$name.contact_sheet.png docs/images/$$name.contact_sheet.png; \
+	done
 
 clean:
 	rm -rf $(VENV) $(BLENDER_VENV) out .pytest_cache .hypothesis
