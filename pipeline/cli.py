@@ -53,6 +53,15 @@ def _override(text: str):
         raise argparse.ArgumentTypeError(f"--set: {exc}") from None
 
 
+def _profile(text: str):
+    from .shot.overrides import Override
+
+    name = text.strip()
+    if not name:
+        raise argparse.ArgumentTypeError("--profile: expected a profile name, e.g. preview")
+    return Override(("shot", "profile"), name, name, origin="--profile")
+
+
 def _add_set(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--set",
@@ -62,6 +71,14 @@ def _add_set(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="change a shot key before validation (dotted key, TOML value: terms.ghost.friction=0.3, "
         "objects.0.temperature_c=60); repeatable",
+    )
+    p.add_argument(
+        "--profile",
+        type=_profile,
+        action="append",
+        dest="set",
+        metavar="NAME",
+        help="the shot's [profiles.NAME] (e.g. preview); the same as --set shot.profile=NAME",
     )
 
 
@@ -125,7 +142,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="cpu")
 
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
-    b.add_argument("what", choices=["solver", "render", "export", "thread", "control", "walls"], help="which benchmark")
+    b.add_argument(
+        "what", choices=["solver", "render", "export", "thread", "control", "walls", "shots"], help="which benchmark"
+    )
+    b.add_argument("shots", nargs="*", metavar="SHOT", help="shots: the shots to run (default: the shipped hero shots)")
+    b.add_argument("--frames", type=int, help="shots: only the first N frames of each")
     b.add_argument("--particles", type=int, default=100_000, help="render/export: particle count")
     b.add_argument(
         "--sizes",
@@ -141,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
         "walls: how much of the melt that leaves the rim runs down the side (default shots/candle.toml)",
     )
     b.add_argument("--arch", choices=["auto", "cpu", "gpu"], default="auto")
+    _add_set(b)
     b.add_argument("--out", type=Path, default=Path("out/bench"))
     return p
 
@@ -209,7 +231,7 @@ def cmd_run(args) -> int:
     frames = args.frames or (start, end)
     if not (start <= frames[0] <= frames[1] <= end):
         raise BadInput(f"--frames: expected a range inside the shot's {start}:{end}, got {frames[0]}:{frames[1]}")
-    dirs = RunDirs(args.out or Path("out") / shot.name)
+    dirs = RunDirs(args.out or Path("out") / shot.run_name)
     _check_run_folder(dirs, "--out" if args.out else "the run folder")
     stages = [s for s in STAGES if s in args.stages]  # canonical order
     if "simulate" in stages:
@@ -353,6 +375,7 @@ def cmd_bench(args) -> int:
         "thread": "pipeline.bench.thread",
         "control": "pipeline.bench.control",
         "walls": "pipeline.bench.walls",
+        "shots": "pipeline.bench.shots",
     }[args.what]
     try:
         mod = importlib.import_module(module)

@@ -29,6 +29,8 @@ class ShotSection(Spec):
     fps: Annotated[float, Field(gt=0, le=1000)] = 24.0
     seed: Annotated[int, Field(ge=0)] = 0
     arch: Literal["auto", "cpu", "gpu"] = "auto"
+    # the profile this run takes: a [profiles.<name>] table's changes (pipeline/shot/profiles.py)
+    profile: Annotated[str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_-]*$", max_length=40)] | None = None
 
     @field_validator("frames")
     @classmethod
@@ -97,6 +99,23 @@ class Material(Spec):
 
 
 # ---------------------------------------------------------------- objects and colliders
+class SeedingSpec(Spec):
+    """How an object's particles are placed: on the cubic lattice of its spacing (exact volume, the
+    validation cases' choice), or relaxed into an irregular arrangement with the lattice's count
+    (no particle rows or columns for a render to show; solver/relaxation.py)."""
+
+    method: Literal["lattice", "relaxed"] = "lattice"
+    iterations: Annotated[int, Field(ge=1, le=500)] = 40  # relaxed: repulsion iterations
+    # relaxed: the start, as many points drawn uniformly in the shape (the relaxation settles them
+    # into an amorphous, blue-noise packing) or the lattice (a jittered lattice relaxes back towards it)
+    start: Literal["random", "lattice"] = "random"
+    jitter: Annotated[float, Field(ge=0, le=1)] = 0.0  # relaxed: a uniform jitter of the start, in spacings
+    reach: Annotated[float, Field(ge=1.0, le=3.0)] = (
+        2.0  # relaxed: repulsion range, in spacings (the support: even SPH density)
+    )
+    step: Annotated[float, Field(gt=0, le=1.0)] = 0.3  # relaxed: move per unit of repulsion, in spacings
+
+
 class ObjectSpec(Spec):
     name: Annotated[str, Field(min_length=1)]
     shape: Shape
@@ -118,6 +137,7 @@ class ObjectSpec(Spec):
     # seeded as if split this many times (seed eqs. 26-27: finer spacing, lighter, smaller kernel);
     # needs [terms.splitting], at most its max_level
     split_level: Annotated[int, Field(ge=0, le=6)] = 0
+    seeding: SeedingSpec = SeedingSpec()
 
 
 class ColliderSpec(Spec):
@@ -188,6 +208,10 @@ class SolverSection(Spec):
     # sensible-heat equivalent) divided by the fastest heating or cooling rate
     thermal_factor: Annotated[float, Field(gt=0, le=0.5)] = 0.1
     max_temperature_step: PositiveFloat = 1.0
+    # "substep": the heat terms run every substep; "own": on heat steps of their own, each as long
+    # as the heat limits (conduction, heating) and the frame allow, spanning several flow substeps
+    # (heat changes on a slower time scale than the melt moves)
+    heat_step: Literal["substep", "own"] = "substep"
     gravity: Vec3 = (0.0, -9.81, 0.0)
     wcsph: WcsphParams = WcsphParams()
     dfsph: DfsphParams = DfsphParams()

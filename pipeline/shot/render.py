@@ -42,6 +42,11 @@ class KeyLightSpec(_Spec):
     shadow_resolution: Annotated[int, Field(ge=64, le=8192)] = 1024
     shadow_bias: NonNegative = 1.5  # in particle radii: receivers this close to the occluder stay lit
     shadow_strength: Annotated[float, Field(ge=0, le=1)] = 0.85  # 1: shadowed areas get no key light
+    # "pcf": percentage-closer filtering, (2r + 1)^2 comparisons each bilinearly weighted between
+    # its four texels, so the shadow's edge is a smooth ramp 2r + 1 map texels wide (r = 0: one
+    # bilinear comparison, the cheapest soft edge); "none": one comparison, a hard edge
+    shadow_filter: Literal["pcf", "none"] = "pcf"
+    shadow_filter_radius: Annotated[int, Field(ge=0, le=8)] = 0  # r, in shadow-map texels
     # in particle radii: receivers (the smoothed surface) look up the map this far out along their
     # normal, clear of the raw splats' bumps that would shadow them in dots (normal-offset shadows)
     shadow_normal_offset: NonNegative = 1.0
@@ -125,7 +130,12 @@ class ShadingSpec(_Spec):
     sky_color: Color = (0.55, 0.60, 0.70)  # environment seen in reflections (up)
     ground_color: Color = (0.16, 0.14, 0.12)  # environment seen in reflections (down)
     tint_depth: Positive = 1.0  # particle radii: how deep below the front surface tints are averaged
-    thickness_resolution: Annotated[float, Field(gt=0, le=1)] = 0.5  # thickness/tint buffer scale (smooth: cheap)
+    # thickness/tint buffer scale (smooth sums: half size is enough; a quarter loses one-particle threads)
+    thickness_resolution: Annotated[float, Field(gt=0, le=1)] = 0.5
+    # the interior particles' share (those culled from the depth pass, one layer or more under the
+    # surface: no thread has any) goes into its own buffer at this scale of the thickness buffer;
+    # it varies at the scale of the body, not of a particle
+    interior_thickness_scale: Annotated[float, Field(gt=0, le=1)] = 0.5
     exposure: Positive = 1.0
 
 
@@ -165,6 +175,17 @@ class ControlsSpec(_Spec):
     depth_bias: NonNegative = 0.002
 
 
+class AntialiasSpec(_Spec):
+    """Edge anti-aliasing of the composite (after FXAA 3.11 quality, Lottes 2011): where the luma
+    contrast marks an edge, the pixel takes the coverage the edge's slope gives it."""
+
+    method: Literal["fxaa", "none"] = "fxaa"
+    edge_threshold: Annotated[float, Field(gt=0, le=1)] = 0.125  # contrast / brightest neighbour: below, no edge
+    edge_threshold_min: Annotated[float, Field(ge=0, le=1)] = 0.0625  # absolute contrast floor (dark areas)
+    subpixel: Annotated[float, Field(ge=0, le=1)] = 0.75  # how much single-pixel features are blended (0: none)
+    search_steps: Annotated[int, Field(ge=1, le=32)] = 12  # steps along an edge each way (longer edges: more)
+
+
 class OutputSpec(_Spec):
     png: bool = True
     exr: bool = False  # EXR with AOVs: beauty, depth, normal, thickness
@@ -175,7 +196,7 @@ class OutputSpec(_Spec):
 
 class RenderSpec(_Spec):
     enabled: bool = True
-    resolution: tuple[Annotated[int, Field(ge=16, le=8192)], Annotated[int, Field(ge=16, le=8192)]] = (640, 360)
+    resolution: tuple[Annotated[int, Field(ge=16, le=8192)], Annotated[int, Field(ge=16, le=8192)]] = (1280, 720)
     camera: CameraSpec = CameraSpec()
     background: Vec3 = (0.08, 0.08, 0.1)
     key_light: KeyLightSpec = KeyLightSpec()
@@ -189,6 +210,7 @@ class RenderSpec(_Spec):
     translucency: TranslucencySpec = TranslucencySpec()
     colliders: CollidersSpec = CollidersSpec()
     controls: ControlsSpec = ControlsSpec()
+    antialias: AntialiasSpec = AntialiasSpec()
     output: OutputSpec = OutputSpec()
 
     @model_validator(mode="after")

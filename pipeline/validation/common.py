@@ -10,6 +10,7 @@ from pathlib import Path
 from pipeline.shot import load_shot
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
+WAX_SLOPE_CASE = Path(__file__).resolve().parent / "cases" / "wax_slope.toml"  # figs. 27-29, 4 mm
 G = 9.81
 
 

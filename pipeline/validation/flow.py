@@ -14,7 +14,7 @@ import numpy as np
 
 from pipeline.shot import load_shot
 
-from .common import ROOT, CaseResult, G, _liquid, _simulation
+from .common import WAX_SLOPE_CASE, CaseResult, G, _liquid, _simulation
 
 
 # ---------------------------------------------------------------- hydrostatic column
@@ -267,7 +267,7 @@ def dambreak(quick: bool, arch: str) -> CaseResult:
 # ---------------------------------------------------------------- stickiness (seed figs. 27-29)
 def stickiness(quick: bool, arch: str) -> CaseResult:
     """The same blob on the same slope with α = 0.2, 0.5, 0.8 travels strictly farther as α grows."""
-    src = (ROOT / "shots" / "wax_slope.toml").read_text()
+    src = WAX_SLOPE_CASE.read_text()
     duration = 0.6 if quick else 1.5
     travel, airborne = {}, {}
     t0 = time.perf_counter()

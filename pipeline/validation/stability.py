@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from .common import ROOT, CaseResult, G, _liquid, _shot, _simulation
+from .common import WAX_SLOPE_CASE, CaseResult, G, _liquid, _shot, _simulation
 from .flow import hydrostatic_shot, poiseuille
 
 
@@ -233,9 +233,9 @@ SWEEP_MU = (1e-3, 1e-1, 10.0, 1e3, 1e5)
 
 
 def _wax_slope_text(mu: float, method: str, scheme: str | None = None) -> str:
-    src = (ROOT / "shots" / "wax_slope.toml").read_text()
+    src = WAX_SLOPE_CASE.read_text()
     old = "material_overrides = { viscosity_table = [[20.0, 0.5]] }"
-    assert old in src, "shots/wax_slope.toml changed: update the sweep's override"
+    assert old in src, f"{WAX_SLOPE_CASE} changed: update the sweep's override"
     text = src.replace(old, f"material_overrides = {{ viscosity_table = [[20.0, {mu!r}]] }}")
     text = text.replace('[terms.viscosity]\nmethod = "explicit"', f'[terms.viscosity]\nmethod = "{method}"')
     if scheme is not None:

@@ -12,7 +12,7 @@ FRAMES = (1001, 1003)
 def small_candle_toml(surface_files: str = '["obj", "ply"]') -> str:
     text = (REPO / "shots" / "candle.toml").read_text()
     text = text.replace("frames = [1001, 1072]", f"frames = [{FRAMES[0]}, {FRAMES[1]}]")
-    text = text.replace("spacing = 0.0025", "spacing = 0.004")
+    text = text.replace("spacing = 0.001\n", "spacing = 0.004\n")
     assert f"frames = [{FRAMES[0]}" in text and "spacing = 0.004" in text, "shots/candle.toml changed shape"
     return text + f"\n[export.usd]\nsurface_files = {surface_files}\n"
 

@@ -68,7 +68,7 @@ def imported(tmp_path_factory, request):
     assert proc.returncode == 0, proc.stderr[-2000:]
     frames = ",".join(str(f) for f in range(FRAMES[0], FRAMES[1] + 1))
     proc = subprocess.run(
-        [str(python), str(HERE / "blender_import.py"), str(out / "usd" / "candle.usdc"), frames, "640x360"],
+        [str(python), str(HERE / "blender_import.py"), str(out / "usd" / "candle.usdc"), frames, "1280x720"],
         capture_output=True,
         text=True,
         timeout=300,

@@ -100,7 +100,7 @@ def test_camera_lights_and_material_follow_the_shot(run):
     _, out, _ = run
     stage = Usd.Stage.Open(str(out / "usd" / "candle.usdc"))
     camera = UsdGeom.Camera(stage.GetPrimAtPath("/World/camera")).GetCamera(FRAMES[0])
-    # [render.camera] of shots/candle.toml: position (0, 0.07, 0.16), look_at (0, 0.04, 0), fov 40, 640x360
+    # [render.camera] of shots/candle.toml: position (0, 0.07, 0.16), look_at (0, 0.04, 0), fov 40, 1280x720 (the default)
     assert camera.GetFieldOfView(camera.FOVVertical) == pytest.approx(40.0, abs=1e-4)  # degrees
     assert camera.aspectRatio == pytest.approx(640 / 360, rel=1e-6)
     to_world = np.array(camera.transform).T
@@ -112,7 +112,7 @@ def test_camera_lights_and_material_follow_the_shot(run):
     assert key and key.GetIntensityAttr().Get() > 0
     flame = UsdLux.SphereLight(stage.GetPrimAtPath("/World/lights/heat_sources/flame"))
     assert flame.GetRadiusAttr().Get() == pytest.approx(0.004)
-    assert np.allclose(UsdGeom.Xformable(flame).ComputeLocalToWorldTransform(0).ExtractTranslation(), (0, 0.073, 0))
+    assert np.allclose(UsdGeom.Xformable(flame).ComputeLocalToWorldTransform(0).ExtractTranslation(), (0, 0.074, 0))
     for path in ("/World/fluid/candle", "/World/surface/candle"):
         bound, _ = UsdShade.MaterialBindingAPI(stage.GetPrimAtPath(path)).ComputeBoundMaterial()
         assert bound.GetPath() == "/World/looks/wax"

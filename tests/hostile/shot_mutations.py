@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import shutil
 import tomllib
 import types
 import typing
@@ -444,7 +445,10 @@ def run_check(mutation: Mutation, folder: Path) -> Outcome:
 
     shot = folder / mutation.shot.name
     shot.write_text(dump_toml(mutation.raw))
-    before = {shot}
+    curves = mutation.shot.parent / "curves"  # the curve files shots name: a mutation elsewhere in a
+    if curves.is_dir():  # contour table must not be hidden behind a missing file
+        shutil.copytree(curves, folder / "curves")
+    before = set(folder.rglob("*"))
     err, out = io.StringIO(), io.StringIO()
     with contextlib.chdir(folder), contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         try:
