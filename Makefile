@@ -57,10 +57,10 @@ demo: setup
 	$(VENV)/bin/tallow run $(DEMO_SHOT) --overwrite
 
 test: setup blender
-	$(PY) -m pytest -q --durations=25
+	$(PY) -m pytest -q -n auto --dist loadscope --durations=40
 
 test-fast: setup
-	$(PY) -m pytest -q -m "not slow" tests/unit tests/hostile tests/batch tests/test_architecture.py
+	$(PY) -m pytest -q -n auto --dist loadscope -m "not slow" tests/unit tests/hostile tests/batch tests/test_architecture.py
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -6,7 +6,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHOTS = ROOT / "shots"
-os.environ.setdefault("TALLOW_CACHE_DIR", str(ROOT / ".tallow-cache"))
+# one Taichi offline cache per xdist worker: two processes writing one cache can corrupt it
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+os.environ.setdefault("TALLOW_CACHE_DIR", str(ROOT / ".tallow-cache" / _worker if _worker else ROOT / ".tallow-cache"))
 
 
 @pytest.fixture(scope="module", autouse=True)
