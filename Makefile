@@ -20,7 +20,7 @@ help:
 	@echo "make test   - set up (first time) and run the whole test suite"
 	@echo "make lint   - ruff check, ruff format --check, import contracts"
 	@echo "make format - ruff format and the safe ruff fixes"
-	@echo "make test-fast - unit and architecture tests (under 3 minutes)"
+	@echo "make test-fast - unit, hostile-input and architecture tests (the inner loop)"
 	@echo "make bench  - solver benchmark (tables + plots in out/bench/)"
 	@echo "make sheets - run the hero shots (final profile) and copy their contact sheets to docs/images/ (the README's)"
 	@echo "make setup  - system packages (when root on Debian) + virtual environment"

@@ -72,3 +72,26 @@ def cube_shot(tmp_path):
         return load_shot(path)
 
     return make
+
+
+# Modules that run for minutes go to the workers first (xdist hands out whole modules in collection
+# order): the short ones then fill in at the end instead of one worker idling behind a long module.
+_LONG_FIRST = (
+    "tests/validation/test_stability.py",
+    "tests/validation/test_flow_control.py",
+    "tests/validation/test_flow.py",
+    "tests/validation/test_walls.py",
+    "tests/validation/",
+    "tests/unit/test_simulate.py",
+    "tests/unit/test_splitting.py",
+    "tests/batch/",
+    "tests/export/",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    def rank(item):
+        path = Path(str(item.fspath)).relative_to(ROOT).as_posix()
+        return next((k for k, prefix in enumerate(_LONG_FIRST) if path.startswith(prefix)), len(_LONG_FIRST))
+
+    items.sort(key=rank)  # stable: each module keeps its own order
