@@ -140,7 +140,7 @@ def angular_momentum(liq: dict, mass: float) -> np.ndarray:
     return mass * np.cross(x - x.mean(0), v - v.mean(0)).sum(0)
 
 
-def spinning_blob(quick: bool, arch: str, viscosity: str = 'laplacian = "weiler"\n') -> CaseResult:
+def spinning_blob(quick: bool, arch: str, viscosity: str = "") -> CaseResult:
     """A viscous sphere (R = 4 mm, ν = 1.6e-4 m²/s: R²/ν = 0.1 s) spinning rigidly at 2 rad/s in zero
     gravity, held by the tension of unclamped pressure: |L(1 s) − L(0)| / |L(0)| ≤ 1 %."""
     spacing = 8e-4 if quick else 5e-4

@@ -1,15 +1,16 @@
 """Implicit viscosity for spatially varying μ(T), solved matrix-free by block-Jacobi preconditioned
 conjugate gradients (Weiler, Koschier, Brand & Bender 2018, "A physically consistent implicit
-viscosity solver for SPH fluids"), with Morris et al. 1997's operator (default) or Weiler's.
+viscosity solver for SPH fluids"), with Weiler's operator (default) or Morris et al. 1997's.
 
 After the other forces (v*), backward Euler on the viscous force, mass-weighted so that the
 system is symmetric positive definite:
 
     m_i v_i + Δt Σ_j B_ij (v_i − v_j) = m_i v*_i,     c_ij = m_i m_j / (ρ_i ρ_j) · (−r_ij·∇W̄_ij) / (|r_ij|² + 0.01 h̄²)
-    morris: B_ij = (μ_i + μ_j) c_ij I       (default; consistent Laplacian, damps rigid rotation a little)
-    weiler: B_ij = 2(d+2) μ̄_ij c_ij r̂ r̂ᵀ  (μ̄ = ½(μ_i + μ_j); only the strain part: rigid rotation is
-            free; on a cubic lattice at support 2 spacings the axis neighbours carry no shear and the
-            steady Poiseuille flow comes out 33 % fast, so it is not the default)
+    weiler: B_ij = 2(d+2) μ̄_ij c_ij r̂ r̂ᵀ  (default; μ̄ = ½(μ_i + μ_j); only the strain part: rigid
+            rotation is free and angular momentum is kept; on a cubic lattice at support 2 spacings
+            the axis neighbours carry no shear and the steady Poiseuille flow comes out 33 % fast:
+            the lattice-seeded flow validations name "morris")
+    morris: B_ij = (μ_i + μ_j) c_ij I       (consistent Laplacian on a lattice; brakes rigid rotation)
     solid neighbours: the Morris block with either operator (the r̂r̂ᵀ projection of a half-empty
     kernel at a wall under-counts the tangential drag: the steady Poiseuille profile came out 40 %
     fast with it, 0.3 % with the Morris wall block)

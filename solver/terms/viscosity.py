@@ -1,16 +1,19 @@
-"""Explicit viscosity, seed eq. 9 / eq. 29 (Müller et al. 2003; Adams et al. 2007):
+"""Explicit viscosity. The default (`laplacian = "weiler"`, the explicit step of Weiler et al. 2018's
+operator) puts the pair force along r_ij, which conserves linear and angular momentum (a rigid
+rotation feels no viscosity):
 
-    a_i = (1/ρ_i) Σ_j (m_j/ρ_j) μ_ij (v_j − v_i) ½ (∇²W(r, h_i) + ∇²W(r, h_j)),   μ_ij = ½ (μ_i + μ_j)
+    a_i = 2(d+2) Σ_j m_j μ̄_ij / (ρ_i ρ_j) · ((v_i − v_j) · r_ij) / (|r_ij|² + 0.01 h²) · ∇W_ij.
 
-or, with `laplacian = "morris"` (Morris, Fox & Zhu 1997), the consistent first-derivative form
+It assumes an isotropic neighbourhood: on a cubic lattice at support 2 spacings it is 30 % weak in
+shear, on a relaxed seeding 5-9 % (docs/validation.md). The two pairwise forms act along
+v_i − v_j and brake a rigid spin pair by pair: `laplacian = "morris"` (Morris, Fox & Zhu 1997),
+exact in shear on a lattice (the flow validations' choice),
 
     a_i = Σ_j m_j (μ_i + μ_j) / (ρ_i ρ_j) · (r_ij · ∇W_ij) / (|r_ij|² + 0.01 h²) · (v_i − v_j),
 
-or, with `laplacian = "weiler"` (the explicit step of Weiler et al. 2018's operator), the pair
-force along r_ij, which conserves angular momentum (a rigid rotation feels no viscosity; the
-other two brake it, pair by pair, along v_i − v_j):
+and `laplacian = "mcg03"`, seed eq. 9 / eq. 29 (Müller et al. 2003; Adams et al. 2007), the seed's look:
 
-    a_i = 2(d+2) Σ_j m_j μ̄_ij / (ρ_i ρ_j) · ((v_i − v_j) · r_ij) / (|r_ij|² + 0.01 h²) · ∇W_ij.
+    a_i = (1/ρ_i) Σ_j (m_j/ρ_j) μ_ij (v_j − v_i) ½ (∇²W(r, h_i) + ∇²W(r, h_j)),   μ_ij = ½ (μ_i + μ_j)
 
 μ_i comes from the material's μ(T) table (seed fig. 11) or the term's `viscosity` override.
 Solid neighbours (colliders, walls, unmelted solid) are no-slip at the solid's surface by Morris

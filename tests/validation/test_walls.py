@@ -8,10 +8,11 @@ from pipeline.validation import walls
 
 @pytest.mark.parametrize(
     "viscosity",
-    ['laplacian = "weiler"\n', 'method = "implicit"\nlaplacian = "weiler"\n'],
-    ids=["explicit-weiler", "implicit-weiler"],
+    ["", 'method = "implicit"\n'],
+    ids=["explicit-default", "implicit-default"],
 )
 def test_a_spinning_blob_keeps_its_angular_momentum(viscosity):
+    """The default operator (Weiler et al. 2018's, explicit and implicit) keeps a rigid spin."""
     result = walls.spinning_blob(quick=True, arch="cpu", viscosity=viscosity)
     assert result.passed, result.details
 

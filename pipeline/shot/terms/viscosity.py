@@ -15,10 +15,11 @@ class ViscosityParams(Spec):
     dt exceeds the explicit diffusion limit."""
 
     method: Literal["explicit", "implicit", "auto"] = "explicit"
-    # explicit: seed eq. 9 kernel Laplacian (default), Morris et al. 1997 or Weiler et al. 2018;
-    # implicit/auto: "morris" (default) or "weiler". Weiler conserves angular momentum, but is 25 %
-    # weak in shear on a lattice-seeded fluid at support 2 spacings (docs/validation.md)
-    laplacian: Literal["mcg03", "morris", "weiler"] | None = None
+    # "weiler" (default, Weiler et al. 2018): the pair force along r_ij, conserving linear and angular
+    # momentum; 30 % weak in shear on a lattice seeding at support 2 spacings, 5-9 % on a relaxed one
+    # (docs/validation.md). "morris" (Morris et al. 1997): exact in shear on a lattice, brakes rotation.
+    # "mcg03" (explicit only): the seed's eq. 9 kernel Laplacian, the seed's look; brakes rotation.
+    laplacian: Literal["mcg03", "morris", "weiler"] = "weiler"
     viscosity: PositiveFloat | None = None  # Pa s; overrides the material table when set
     wall_beta_max: Annotated[float, Field(ge=1.0, le=4.0)] = 2.0  # Morris 1997 no-slip extrapolation cap
     tolerance: Annotated[float, Field(gt=0, lt=1)] = 1.0e-4  # implicit: CG relative residual
@@ -32,6 +33,4 @@ class ViscosityParams(Spec):
 
     @property
     def operator(self) -> str:
-        if self.laplacian is not None:
-            return self.laplacian
-        return "mcg03" if self.method == "explicit" else "morris"
+        return self.laplacian
