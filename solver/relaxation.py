@@ -10,8 +10,9 @@ solve: it needs no solver and runs before the particles exist).
 Each iteration moves every point by Σ_j (1 - r_ij / R)² r̂_ij · step · s (R = reach · s), capped at
 a quarter spacing, then projects it back to at least half a spacing inside its own shape and half a
 spacing outside every collider. The surface layer settles at half a spacing below the surface, as
-the lattice's cell centres do, but irregular within it. The start is the lattice plus a uniform
-jitter drawn from the shot's seed and the object's index, so the result is deterministic.
+the lattice's cell centres do, but irregular within it. The start (`seeding.start`) is as many points
+drawn uniformly in the shape (default) or the lattice itself, plus an optional uniform jitter; every
+draw comes from the shot's seed and the object's index, so the result is deterministic.
 """
 
 from __future__ import annotations
