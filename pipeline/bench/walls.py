@@ -6,8 +6,9 @@ simulate stage -> cache path. A benchmark, never a test: tests call `side_contac
 - A *leaver* is a liquid particle found below the rim: more than two spacings under the top of the
   shot's solid in the first frame.
 - From the frame it leaves until it sets again or reaches the floor (within two spacings of the
-  highest collider top under the solid), it *keeps contact* if, in every frame, a solid particle
-  lies within `reach` spacings (default 2) of it. A drop that free-falls loses that contact.
+  highest collider top under the solid), it *keeps contact* if, in every frame, a solid or collider
+  particle lies within `reach` spacings (default 2) of it. A drop that free-falls loses that contact;
+  melt pooled around a wick keeps it through the wick.
 - `kept_share`: the leavers' mass that kept contact, over all the leavers' mass (#17 asks ≥ 0.9
   for the default candle).
 """
@@ -69,13 +70,14 @@ def side_contact(cache_dir: str | Path, floor_y: float, reach: float = 2.0) -> d
     for f in frames:
         a = reader.read(f, ["id", "position", "phase", "mass"])
         keep = a["phase"] != BOUNDARY
+        walls = a["position"][~keep].astype(np.float64)
         ids, x, phase, m = a["id"][keep], a["position"][keep].astype(np.float64), a["phase"][keep], a["mass"][keep]
         for k in np.nonzero((phase == LIQUID) & (x[:, 1] < rim_y))[0]:
             state.setdefault(int(ids[k]), "running")
             mass.setdefault(int(ids[k]), float(m[k]))
         running = np.nonzero(np.isin(ids, [i for i, s in state.items() if s == "running"]))[0]
         done = (phase[running] == SOLID) | (x[running, 1] < floor)
-        solids = x[phase == SOLID]
+        solids = np.concatenate([x[phase == SOLID], walls])
         near = np.zeros(len(running), bool)
         if len(solids) and len(running):
             near = cKDTree(solids).query(x[running], distance_upper_bound=reach * spacing)[0] < np.inf

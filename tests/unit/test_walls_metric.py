@@ -11,14 +11,17 @@ SPACING = 0.0025
 FLOOR = 0.0125
 
 
-def frame(side_y: float, far_y: float, side_phase: int) -> dict[str, np.ndarray]:
-    """A solid column (x ≤ 0, up to y = 0.06) with one drip on its side and one 6 spacings off it."""
+def frame(side_y: float, far_y: float, side_phase: int, collider: bool = False) -> dict[str, np.ndarray]:
+    """A solid column (x ≤ 0, up to y = 0.06) with one drip on its side and one 6 spacings off it;
+    with `collider`, a collider column (boundary particles) 7 spacings out, beside the second drip."""
     g = np.arange(0.0, 0.06 + 1e-9, SPACING)
     column = np.stack([np.full_like(g, -SPACING / 2), g, np.zeros_like(g)], axis=1)
+    post = column + [7 * SPACING + SPACING / 2, 0.0, 0.0] if collider else np.zeros((0, 3))
     drips = np.array([[SPACING, side_y, 0.0], [6 * SPACING, far_y, 0.0]])
-    position = np.concatenate([column, drips])
+    position = np.concatenate([column, post, drips])
     n = len(position)
     phase = np.full(n, PHASES["solid"])
+    phase[len(column) : len(column) + len(post)] = PHASES["boundary"]
     phase[-2:] = [side_phase, PHASES["liquid"]]
     mass = np.full(n, 1e-5)
     mass[-2:] = [3e-5, 1e-5]  # the side drip carries 3/4 of the leavers' mass
@@ -37,9 +40,11 @@ def frame(side_y: float, far_y: float, side_phase: int) -> dict[str, np.ndarray]
     }
 
 
-@pytest.mark.parametrize("sets", [False, True])
-def test_the_side_drip_keeps_contact_and_the_falling_one_loses_it(tmp_path, sets):
-    heights = [0.062, 0.05, 0.035, 0.02, 0.01]  # the first above the rim (0.06 − 2 spacings)
+HEIGHTS = [0.062, 0.05, 0.035, 0.02, 0.01]  # the first above the rim (0.06 − 2 spacings)
+
+
+def write_cache(tmp_path, sets: bool, collider: bool = False):
+    heights = HEIGHTS
     manifest = Manifest(
         shot_name="walls",
         shot_hash="0" * 64,
@@ -54,10 +59,24 @@ def test_the_side_drip_keeps_contact_and_the_falling_one_loses_it(tmp_path, sets
     writer = CacheWriter(tmp_path / "cache", manifest, overwrite=True)
     for k, y in enumerate(heights):
         side_phase = PHASES["solid"] if sets and k == 3 else PHASES["liquid"]  # sets on the side at 0.02
-        writer.write_frame(k + 1, frame(y, y, side_phase), meta={"time": k / 24.0})
+        writer.write_frame(k + 1, frame(y, y, side_phase, collider), meta={"time": k / 24.0})
     writer.finalize("complete")
-    figures = side_contact(tmp_path / "cache", FLOOR)
+    return tmp_path / "cache"
+
+
+@pytest.mark.parametrize("sets", [False, True])
+def test_the_side_drip_keeps_contact_and_the_falling_one_loses_it(tmp_path, sets):
+    figures = side_contact(write_cache(tmp_path, sets), FLOOR)
     assert figures["leavers"] == 2
     assert figures["kept_share"] == pytest.approx(0.75, rel=1e-6)
     last = figures["rows"][-1]
     assert (last["kept"], last["lost"], last["running"]) == (1, 1, 0)
+
+
+def test_a_drip_beside_a_collider_keeps_contact(tmp_path):
+    """Contact counts collider particles as well as solid ones (a wick, a wall, a plate)."""
+    figures = side_contact(write_cache(tmp_path, sets=False, collider=True), FLOOR)
+    assert figures["leavers"] == 2
+    assert figures["kept_share"] == pytest.approx(1.0)
+    last = figures["rows"][-1]
+    assert (last["kept"], last["lost"]) == (2, 0)
