@@ -143,9 +143,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
     b.add_argument(
-        "what", choices=["solver", "render", "export", "thread", "control", "walls", "shots"], help="which benchmark"
+        "what",
+        choices=["solver", "render", "export", "thread", "control", "walls", "shots", "accuracy"],
+        help="which benchmark",
     )
-    b.add_argument("shots", nargs="*", metavar="SHOT", help="shots: the shots to run (default: the shipped hero shots)")
+    b.add_argument(
+        "shots",
+        nargs="*",
+        metavar="NAME",
+        help="shots: the shots to run (default: the shipped hero shots); accuracy: the cases (default: all, and scaling)",
+    )
+    b.add_argument("--quick", action="store_true", help="accuracy: the small set the test suite runs")
+    b.add_argument("--json", action="store_true", help="accuracy: print the report as one JSON object")
     b.add_argument("--frames", type=int, help="shots: only the first N frames of each")
     b.add_argument("--particles", type=int, default=100_000, help="render/export: particle count")
     b.add_argument(
@@ -376,6 +385,7 @@ def cmd_bench(args) -> int:
         "control": "pipeline.bench.control",
         "walls": "pipeline.bench.walls",
         "shots": "pipeline.bench.shots",
+        "accuracy": "pipeline.bench.accuracy",
     }[args.what]
     try:
         mod = importlib.import_module(module)

@@ -46,6 +46,28 @@ __all__ = [
 ]
 
 
+class SubstepClock:
+    """Wall seconds of a simulation's substeps. The first compiles its kernels, so the cost of the
+    run is the mean of the others times their count (what `tallow bench accuracy` plots)."""
+
+    def __init__(self):
+        self.first_s, self.rest_s, self.rest_count = 0.0, 0.0, 0
+
+    def add(self, seconds: float) -> None:
+        if self.first_s == 0.0 and self.rest_count == 0:
+            self.first_s = seconds
+        else:
+            self.rest_s += seconds
+            self.rest_count += 1
+
+    def per_substep(self) -> float:
+        return self.rest_s / self.rest_count if self.rest_count else self.first_s
+
+    def run_s(self) -> float:
+        """The run's substep seconds with the first (compiling) substep costed at the others' mean."""
+        return self.per_substep() * (self.rest_count + (1 if self.first_s else 0))
+
+
 class Simulation:
     """One shot's simulation: its assembled parts and the frame loop."""
 
@@ -68,6 +90,7 @@ class Simulation:
         self.reorder_every = shot.spec.solver.reorder_every
         self._threads = runtime.loop_threads()
         self._primed = False
+        self.clock = SubstepClock()
 
     def term(self, name: str):
         """The selected term `name`, or None."""
@@ -165,6 +188,7 @@ class Simulation:
             if self.reorder_every and self.substeps % self.reorder_every == 0:
                 self.grid.reorder(self.persistent_fields())
                 self.state.choose_loop_order(self._threads)
+            started = time.perf_counter()
             try:
                 self.scheme.substep(dt)
             except (CapacityExceeded, NeighborOverflow) as exc:
@@ -174,6 +198,7 @@ class Simulation:
             self.time = self.time + dt if steps > 1 else horizon
             self.scheme.measure()
             self._check(frame)
+            self.clock.add(time.perf_counter() - started)
         return count
 
     def _check(self, frame: int) -> None:

@@ -4,6 +4,7 @@ the liquid's arrays, physical constants."""
 from __future__ import annotations
 
 import tempfile
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -39,10 +40,28 @@ def _shot(text: str):
     return load_shot(path)
 
 
+_RECORDING: list[list] = []  # open `recording()` blocks: every simulation a case builds joins each
+
+
+@contextmanager
+def recording():
+    """Collects the simulations the cases build inside the block (`tallow bench accuracy` reads
+    their particle counts, substeps and substep clocks)."""
+    sims: list = []
+    _RECORDING.append(sims)
+    try:
+        yield sims
+    finally:
+        _RECORDING.remove(sims)
+
+
 def _simulation(text: str, arch: str):
     from solver.simulate import Simulation
 
-    return Simulation(_shot(text), arch)
+    sim = Simulation(_shot(text), arch)
+    for sims in _RECORDING:
+        sims.append(sim)
+    return sim
 
 
 def _liquid(sim):

@@ -40,9 +40,9 @@ epsilon = 0.5
 """
 
 
-def hydrostatic(quick: bool, arch: str) -> CaseResult:
+def hydrostatic(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
     """Column of water at rest: mean compression |ρ/ρ0 − 1|⁺ after settling ≤ 1 %, nothing leaks."""
-    s = 0.025 if quick else 0.0125
+    s = spacing or (0.025 if quick else 0.0125)
     t_end = 0.8 if quick else 1.5
     text = hydrostatic_shot(s)
     t0 = time.perf_counter()
@@ -115,10 +115,11 @@ def poiseuille(
     kernel: str = "cubic",
     method: str = "explicit",
     times: tuple | None = None,
+    layers: int | None = None,
 ) -> CaseResult:
     """Morris, Fox & Zhu 1997 start-up flow between plates: relative L2 of u(y, t) ≤ 2 %."""
     L, F = 1e-3, 2e-4 * (nu / 1e-6)
-    n = 16 if quick else 30
+    n = layers or (16 if quick else 30)
     s = L / n
     lx, lz = 8 * s, 6 * s
     u_max = F * L**2 / (8 * nu)
@@ -208,6 +209,7 @@ def dambreak_shot(
     xsph: float = 0.05,
     kernel: str = "cubic",
     tank_end: float = 0.8,
+    scheme: str = "wcsph",
 ) -> str:
     return f"""
 [shot]
@@ -225,6 +227,7 @@ spacing = {spacing}
 phase = "liquid"
 material_overrides = {{ viscosity_table = [[20.0, 0.01]] }}
 [solver]
+scheme = "{scheme}"
 kernel = "{kernel}"
 [terms.viscosity]
 [terms.xsph]
@@ -232,17 +235,17 @@ epsilon = {xsph}
 """
 
 
-def dambreak(quick: bool, arch: str) -> CaseResult:
+def dambreak(quick: bool, arch: str, spacing: float | None = None, scheme: str = "wcsph") -> CaseResult:
     """Front position z/a against Martin & Moyce 1952 for T = t √(2g/a) ≤ 3: max relative error ≤ 5 %.
 
     The bench tank (1.6 m) stops the front at Z = 2.67 before T = 2.5; this case lengthens the tank
     to 2.8 m so that the front runs free for every T ≤ 3 (the column is the bench's, a = 0.6 m)."""
     a = 0.6
-    s = 0.04 if quick else 0.024
+    s = spacing or (0.04 if quick else 0.024)
     t_max = 3.0 / math.sqrt(2 * G / a)
     samples = 24
     t0 = time.perf_counter()
-    sim = _simulation(dambreak_shot(s, 13, tank_end=2.0), arch)
+    sim = _simulation(dambreak_shot(s, 13, tank_end=2.0, scheme=scheme), arch)
     ts, zs = [0.0], [1.0]
     for k in range(1, samples + 1):
         t = t_max * k / samples

@@ -100,10 +100,12 @@ sound_speed = 1.0e-6
     }
 
 
-def gaussian_conduction(quick: bool, arch: str, kernel: str = "cubic") -> CaseResult:
+def gaussian_conduction(
+    quick: bool, arch: str, kernel: str = "cubic", resolutions: tuple[int, ...] | None = None
+) -> CaseResult:
     """3D Gaussian conduction: relative L2 ≤ 1 %, energy drift ≤ 1e-5, error falls with h."""
     t0 = time.perf_counter()
-    resolutions = (2, 3) if quick else (2, 3, 4, 6)
+    resolutions = resolutions or ((2, 3) if quick else (2, 3, 4, 6))
     runs = [_gaussian_run(n, arch, kernel) for n in resolutions]
     test = runs[-1]
     orders = [
@@ -192,13 +194,13 @@ evaporate = false
 """
 
 
-def stefan(quick: bool, arch: str, latent_heat: bool = True) -> CaseResult:
+def stefan(quick: bool, arch: str, latent_heat: bool = True, spacing: float | None = None) -> CaseResult:
     """Paraffin melting from a face held at 80 °C: front s(t) = 2λ√(α t) within 3 % at 60 s and 600 s."""
     k, rho, c, lat, tm, tw = 0.21, 900.0, 2500.0, 2.0e5, 55.0, 80.0
     alpha = k / (rho * c)
     st = c * (tw - tm) / lat
     lam = stefan_lambda(st)
-    dx = 0.3e-3 if quick else 0.2e-3
+    dx = spacing or (0.3e-3 if quick else 0.2e-3)
     times = (60.0, 600.0) if latent_heat else (60.0,)
     length = 2 * lam * math.sqrt(alpha * times[-1]) * 1.3
     length = math.ceil(length / dx) * dx

@@ -23,9 +23,9 @@ def _fresh_density(sim) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- DFSPH hydrostatic column
-def hydrostatic_dfsph(quick: bool, arch: str) -> CaseResult:
+def hydrostatic_dfsph(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
     """DFSPH water column at rest: mean compression |ρ/ρ0 − 1|⁺ after settling ≤ 0.1 %, nothing leaks."""
-    s = 0.025 if quick else 0.0125
+    s = spacing or (0.025 if quick else 0.0125)
     t_end = 0.8 if quick else 1.5
     text = hydrostatic_shot(
         s,
@@ -161,12 +161,13 @@ anchor = {{ type = "box", min = [{-a - spacing}, {-t}, {-t}], max = [0.0, {t}, {
     return text, geo
 
 
-def cantilever(quick: bool, arch: str) -> CaseResult:
+def cantilever(quick: bool, arch: str, layers: int | None = None) -> CaseResult:
     """Elastic cantilever under its own weight: tip deflection within 5 % of ρgAL⁴/(8EI)."""
     s = 0.01
     # discretisation error: nodal quadrature of ∫y² dA is (1 − 1/layers²) low (4 layers: δ +6.7 %,
     # 6: +2.9 %), and the beam's shear adds (E/G)(t/L)²/(3κ) to Euler-Bernoulli (L/t = 8: +1.25 %)
-    layers, slender = (6, 8) if quick else (8, 10)
+    slender = 8 if quick else 10
+    layers = layers or (6 if quick else 8)
     rho = 900.0  # paraffin
     t = layers * s
     L = slender * t
