@@ -116,6 +116,7 @@ dt_max = 1.0e-3
 friction = 0.0
 [terms.viscosity]
 method = "explicit"
+laplacian = "mcg03"  # a single file of particles: Weiler's operator assumes a full neighbourhood
 [terms.xsph]
 [terms.splitting]
 max_level = 1

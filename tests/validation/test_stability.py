@@ -200,7 +200,7 @@ def test_shot_schema_for_the_new_options(tmp_path):
     shot = load_shot(tmp_path / "good.toml")
     assert shot.spec.solver.scheme == "dfsph" and shot.spec.terms.viscosity.operator == "morris"
     assert shot.spec.terms.elasticity.softening_k == 3.0
-    bad = _wax_slope_text(1.0, "implicit").replace('method = "implicit"', 'method = "implicit"\nlaplacian = "mcg03"')
+    bad = _wax_slope_text(1.0, "implicit").replace('laplacian = "morris"', 'laplacian = "mcg03"')  # explicit only
     (tmp_path / "bad.toml").write_text(bad)
     with pytest.raises(ShotError, match="terms.viscosity"):
         load_shot(tmp_path / "bad.toml")
