@@ -385,7 +385,7 @@ def cmd_bench(args) -> int:
         "control": "pipeline.bench.control",
         "walls": "pipeline.bench.walls",
         "shots": "pipeline.bench.shots",
-        "accuracy": "pipeline.bench.accuracy",
+        "accuracy": "pipeline.validation.accuracy",
     }[args.what]
     try:
         mod = importlib.import_module(module)

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from pipeline.bench.accuracy import analyse, loglog_slope, pareto
 from pipeline.cli import main
+from pipeline.validation.accuracy import analyse, loglog_slope, pareto
 
 
 def test_pareto_keeps_only_the_points_nothing_beats():

@@ -57,7 +57,7 @@ class Study:
 
 
 def _studies() -> dict[str, Study]:
-    from pipeline.validation import flow, heat, stability, walls
+    from . import flow, heat, stability, walls
 
     film_weiler = walls.FILM_TERMS.replace('laplacian = "morris"', 'laplacian = "weiler"')
     return {
@@ -144,7 +144,7 @@ def study_names() -> list[str]:
 
 # ---------------------------------------------------------------- one study, in its own process
 def run_study(name: str, quick: bool, arch: str) -> list[dict]:
-    from pipeline.validation.common import recording
+    from .common import recording
 
     study = _studies()[name]
     rows = []
@@ -224,8 +224,8 @@ def field_bytes(sim) -> int:
 
 
 def run_scaling_point(particles: int, arch: str) -> dict:
-    from pipeline.validation.common import _simulation
-    from pipeline.validation.flow import dambreak_shot
+    from .common import _simulation
+    from .flow import dambreak_shot
 
     spacing = (DAMBREAK_COLUMN_M3 / particles) ** (1.0 / 3.0)
     t0 = time.perf_counter()
@@ -415,8 +415,8 @@ def _machine() -> str:
 
 
 def _child(args: list[str]) -> tuple[object | None, dict | None]:
-    """Runs `python -m pipeline.bench.accuracy ...` in its own process: (its JSON, or a failure)."""
-    done = subprocess.run([sys.executable, "-m", "pipeline.bench.accuracy", *args], capture_output=True, text=True)
+    """Runs `python -m pipeline.validation.accuracy ...` in its own process: (its JSON, or a failure)."""
+    done = subprocess.run([sys.executable, "-m", "pipeline.validation.accuracy", *args], capture_output=True, text=True)
     for line in done.stderr.splitlines():  # the child's per-point lines (and nothing of Taichi's)
         if line.startswith(POINT_LINE):
             sys.stderr.write(line + "\n")
