@@ -51,21 +51,25 @@ class SubstepClock:
     run is the mean of the others times their count (what `tallow bench accuracy` plots)."""
 
     def __init__(self):
-        self.first_s, self.rest_s, self.rest_count = 0.0, 0.0, 0
+        self.count, self.first_s, self.rest_s = 0, 0.0, 0.0
 
     def add(self, seconds: float) -> None:
-        if self.first_s == 0.0 and self.rest_count == 0:
+        if self.count == 0:
             self.first_s = seconds
         else:
             self.rest_s += seconds
-            self.rest_count += 1
+        self.count += 1
+
+    @property
+    def rest_count(self) -> int:
+        return max(self.count - 1, 0)
 
     def per_substep(self) -> float:
         return self.rest_s / self.rest_count if self.rest_count else self.first_s
 
     def run_s(self) -> float:
         """The run's substep seconds with the first (compiling) substep costed at the others' mean."""
-        return self.per_substep() * (self.rest_count + (1 if self.first_s else 0))
+        return self.per_substep() * self.count
 
 
 class Simulation:

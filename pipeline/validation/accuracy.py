@@ -325,12 +325,17 @@ def _scaling_lines(scaling: dict) -> list[str]:
     return lines + ["![scaling](scaling.png)", ""]
 
 
-def _plot_case(case: str, rows: list[dict], info: dict, path: Path) -> None:
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _plot_case(case: str, rows: list[dict], info: dict, path: Path) -> None:
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for method, order in info["orders"].items():
         pts = sorted((r for r in rows if r["method"] == method), key=lambda r: r["h"], reverse=True)
@@ -358,11 +363,7 @@ def _plot_case(case: str, rows: list[dict], info: dict, path: Path) -> None:
 
 
 def _plot_scaling(scaling: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     pts = scaling["points"]
     n = [p["particles"] + p["boundary_particles"] for p in pts]
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
