@@ -105,6 +105,26 @@ def loop_threads() -> int:
     return int(cfg.cpu_max_num_threads) if cfg.arch in (ti.x64, ti.arm64) else 1
 
 
+def _lean_source_positions(ti) -> None:
+    """Taichi's frontend formats a caret-underlined, text-wrapped source excerpt for every AST node
+    it visits, used only if that node fails to compile: about 40 % of the time it takes to turn a
+    kernel into IR (measured: 2.7 of 6.0 s for one small simulation's 67 kernels). Kernels of every
+    new simulation go through that frontend again (the offline cache skips only the LLVM stage),
+    so we keep the file, line, function and source line, and drop the excerpt's drawing."""
+    from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+
+    if getattr(ASTTransformerContext, "_tallow_lean", False):
+        return
+
+    def get_pos_info(self, node) -> str:
+        line = node.lineno + self.lineno_offset
+        source = self.src[node.lineno - 1] if 0 < node.lineno <= len(self.src) else ""
+        return f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n{source}\n'
+
+    ASTTransformerContext.get_pos_info = get_pos_info
+    ASTTransformerContext._tallow_lean = True
+
+
 def init(arch: str = "auto", *, debug: bool = False) -> str:
     """Initialise Taichi once for this process; returns the arch name actually used.
 
@@ -121,6 +141,7 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
 
     if _state.get("arch_request") == arch and _state.get("debug") == debug:
         return _state["arch"]
+    _lean_source_positions(ti)
     # GPU means CUDA, asked for only where its driver exists: Taichi's other GPU backends
     # (OpenGL/Vulkan) probe the display stack and can crash a process that has loaded GL.
     gpu = [ti.cuda] if _cuda_driver_present() else []

@@ -27,6 +27,8 @@ from taichi.lang import impl
 
 from pipeline.cache import PHASES
 
+from . import transfer
+
 SPREAD_BLOCK = 2048  # particles per block of the spread order: a block's neighbours stay hot in
 # cache (forced on a uniform 28k DFSPH flow it still costs ~6 % per substep)
 SPREAD_IMBALANCE = 0.1  # spread when a thread's part holds this much more liquid than the mean
@@ -175,7 +177,9 @@ class ParticleState:
         return removed
 
     def apply_order(self, fields: list, order, first: int, end: int) -> None:
-        """f[k] = f[order[k]] for k in [first, end) and every field (reordering, compaction)."""
+        """f[k] = f[order[k]] for k in [first, end) and every field (reordering, compaction): one
+        kernel for all of them, each field through the scratch field of its type."""
+        scratch = []
         for f in fields:
             key = (f.dtype, getattr(f, "n", 0), f.shape)
             if key not in self._scratch:  # one scratch field per field type, reused
@@ -184,38 +188,31 @@ class ParticleState:
                     if hasattr(f, "n")
                     else ti.field(f.dtype, shape=f.shape)
                 )
-            _gather_range(f, self._scratch[key], order, first, end)
-            _copy_range(f, self._scratch[key], first, end)
+            scratch.append(self._scratch[key])
+        _permute(tuple(fields), tuple(scratch), order, first, end)
+
+    def _carried(self) -> list[str]:
+        return [*CORE_FIELDS, *SOLVER_FIELDS, *self.cached]
 
     def load(self, arrays: dict[str, np.ndarray], n_boundary: int) -> None:
-        """Fill the fields from numpy arrays (boundary particles first)."""
+        """Fill the fields from numpy arrays (boundary particles first); solver-only fields and term
+        restart state that the arrays lack start at zero, as does the free room past the count."""
         count = len(arrays["id"])
         if count > self.capacity:
             raise ValueError(f"{count} particles exceed the capacity {self.capacity}")
+        missing = [name for name in CORE_FIELDS if name not in arrays]
+        if missing:
+            raise KeyError(f"particle arrays lack the core fields {missing}")
         self.n_boundary = n_boundary
         self.n = count  # after n_boundary: the spread order counts the dynamic particles
-        for name, (dtype, width, _) in {**CORE_FIELDS, **SOLVER_FIELDS}.items():
-            field = getattr(self, name)
-            shape = (self.capacity, width) if width else (self.capacity,)
-            buf = np.zeros(shape, dtype=_np_dtype(dtype))
-            if name in arrays or name in CORE_FIELDS:  # solver-only fields default to zero
-                buf[:count] = arrays[name]
-            field.from_numpy(buf)
-        for name in self.cached:  # term restart state, when the arrays carry it
-            if name in arrays:
-                field = getattr(self, name)
-                buf = np.zeros(field.shape, dtype=_np_dtype(field.dtype))
-                buf[:count] = arrays[name]
-                field.from_numpy(buf)
+        empty = np.zeros(0, np.float32)
+        transfer.fill([(getattr(self, name), arrays.get(name, empty)) for name in self._carried()])
 
     def to_numpy(self) -> dict[str, np.ndarray]:
-        """Copies of the active particles in cache dtypes (one host transfer per field)."""
-        out = {}
-        for name, (_, _, np_dtype) in {**CORE_FIELDS, **SOLVER_FIELDS}.items():
-            out[name] = getattr(self, name).to_numpy()[: self.n].astype(np_dtype, copy=False)
-        for name, np_dtype in self.cached.items():
-            out[name] = getattr(self, name).to_numpy()[: self.n].astype(np_dtype, copy=False)
-        return out
+        """Copies of the active particles in cache dtypes (one host transfer per dtype)."""
+        dtypes = {**{k: v[2] for k, v in {**CORE_FIELDS, **SOLVER_FIELDS}.items()}, **self.cached}
+        arrays = transfer.read([getattr(self, name) for name in dtypes], self.n)
+        return {name: a.astype(dtypes[name], copy=False) for name, a in zip(dtypes, arrays)}
 
 
 def _golden_stride(blocks: int) -> int:
@@ -252,12 +249,11 @@ def _keep_order(keep: ti.template(), order: ti.template(), kept: ti.template(), 
 
 
 @ti.kernel
-def _gather_range(src: ti.template(), tmp: ti.template(), order: ti.template(), first: ti.i32, end: ti.i32):
-    for k in range(first, end):
-        tmp[k] = src[order[k]]
-
-
-@ti.kernel
-def _copy_range(dst: ti.template(), tmp: ti.template(), first: ti.i32, end: ti.i32):
-    for k in range(first, end):
-        dst[k] = tmp[k]
+def _permute(fields: ti.template(), scratch: ti.template(), order: ti.template(), first: ti.i32, end: ti.i32):
+    # each top-level loop is its own parallel task, run in order: a field is read whole before it
+    # is written, and its scratch is free again for the next field of the type
+    for f in ti.static(range(len(fields))):
+        for k in range(first, end):
+            scratch[f][k] = fields[f][order[k]]
+        for k in range(first, end):
+            fields[f][k] = scratch[f][k]

@@ -23,6 +23,7 @@ import taichi as ti
 from pipeline.cache import Attribute
 from pipeline.constants import ZERO_CELSIUS
 
+from .. import transfer
 from ..parts import Phase, Service
 from ..state import LIQUID
 
@@ -44,9 +45,8 @@ class ThermalTables:
 
     def __init__(self, rows: list[dict]):
         for name in self.names:
-            f = ti.field(ti.f32, len(rows))
-            f.from_numpy(np.asarray([r[name] for r in rows], np.float32))
-            setattr(self, name, f)
+            setattr(self, name, ti.field(ti.f32, len(rows)))
+        transfer.fill([(getattr(self, name), [r[name] for r in rows]) for name in self.names])
         self.rows = rows
 
 

@@ -36,6 +36,7 @@ import taichi as ti
 
 from pipeline.shot.terms.rigid import RigidRemnantsParams
 
+from .. import transfer
 from ..parts import Phase
 from ..state import LIQUID, SOLID
 from .base import Term
@@ -132,19 +133,18 @@ class RigidRemnants(Term):
     def relabel(self) -> None:
         s = self.ctx.state
         nb, n = s.n_boundary, s.n
-        phase = s.phase.to_numpy()[nb:n]
-        obj = s.object.to_numpy()[nb:n]
+        phase, obj, x, v, m, radius, ids, normal = (
+            a[nb:n]
+            for a in transfer.read([s.phase, s.object, s.position, s.velocity, s.mass, s.radius, s.id, s.normal], n)
+        )
         chosen = np.nonzero((phase == SOLID) & np.isin(obj, self.objects))[0]
         slot = np.full(s.capacity, NO_SLOT, np.int32)
         body = np.full(s.capacity, NO_SLOT, np.int32)
         self.count = self.members = 0
         if len(chosen):
-            x = s.position.to_numpy()[nb:n][chosen].astype(np.float64)
-            v = s.velocity.to_numpy()[nb:n][chosen].astype(np.float64)
-            m = s.mass.to_numpy()[nb:n][chosen].astype(np.float64)
-            spacing = 2.0 * s.radius.to_numpy()[nb:n][chosen].astype(np.float64)
-            ids = s.id.to_numpy()[nb:n][chosen]
-            normal = s.normal.to_numpy()[nb:n][chosen].astype(np.float64)
+            x, v, m, normal = (a[chosen].astype(np.float64) for a in (x, v, m, normal))
+            spacing = 2.0 * radius[chosen].astype(np.float64)
+            ids = ids[chosen]
             label = clusters_of(x, obj[chosen], ids, self.link * spacing)
             order = np.lexsort((ids, label))  # by cluster, then by id
             label, x, v, m, spacing, normal, chosen = (a[order] for a in (label, x, v, m, spacing, normal, chosen))
@@ -169,27 +169,25 @@ class RigidRemnants(Term):
             slot[nb + chosen] = np.arange(len(chosen), dtype=np.int32)
             body[nb + chosen] = label
             self.count, self.members = k, len(chosen)
-            for field, arr in (
-                (self.offset, r),
-                (self.normal0, normal),
-                (self.mass, mass),
-                (self.centre, centre),
-                (self.vel, momentum / mass[:, None]),
-                (self.omega, omega),
-                (self.inertia, inertia),
-                (self.inertia_inv, inv),
-            ):
-                padded = np.zeros((s.capacity, *arr.shape[1:]), np.float32)
-                padded[: len(arr)] = arr
-                field.from_numpy(padded)
             st = np.zeros(s.capacity + 1, np.int32)
             st[: len(start)] = start
-            self.start.from_numpy(st)
             q = np.zeros((s.capacity, 4), np.float32)
             q[:, 0] = 1.0
-            self.quat.from_numpy(q)
-        s.rigid_slot.from_numpy(slot)
-        s.rigid_body.from_numpy(body)
+            transfer.fill(
+                [
+                    (self.offset, r),
+                    (self.normal0, normal),
+                    (self.mass, mass),
+                    (self.centre, centre),
+                    (self.vel, momentum / mass[:, None]),
+                    (self.omega, omega),
+                    (self.inertia, inertia),
+                    (self.inertia_inv, inv),
+                    (self.start, st),
+                    (self.quat, q),
+                ]
+            )
+        transfer.fill([(s.rigid_slot, slot), (s.rigid_body, body)])
         self.dirty = False
 
     # ------------------------------------------------------------ device
