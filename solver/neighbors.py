@@ -215,7 +215,7 @@ class NeighborGrid:
         return count
 
     @ti.func
-    def _column(self, c: ti.math.ivec3, d: ti.template(), z0: ti.i32, z1: ti.i32) -> ti.math.ivec2:
+    def _column(self, c: ti.math.ivec3, d: ti.math.ivec2, z0: ti.i32, z1: ti.i32) -> ti.math.ivec2:
         """The sorted range of cells z0..z1 in the column (c.x + d.x, c.y + d.y); empty outside a
         closed axis."""
         cx, cy = c[0] + d[0], c[1] + d[1]
@@ -264,9 +264,11 @@ class NeighborGrid:
                         z1 = self.dims[2] - 1
                 else:
                     z0, z1 = ti.max(z0, 0), ti.min(z1, self.dims[2] - 1)
-                for d in ti.static(
-                    ti.grouped(ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)))
-                ):
+                # a loop, not a static unroll of the 25 columns: that took 13 s of Taichi's
+                # compile for no measurable speed (28k dam break, build with density)
+                side = 2 * self.reach + 1
+                for column in range(side * side):
+                    d = ti.math.ivec2(column // side - self.reach, column % side - self.reach)
                     r = self._column(ci, d, z0, z1)
                     count = self._append(i, base, xi, hi, r[0], r[1], count)
                     if ti.static(self.periodic[2]):

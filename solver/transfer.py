@@ -49,7 +49,8 @@ def fill(pairs) -> None:
             arr = np.asarray(pairs[k][1])
             if len(arr) > length:
                 raise ValueError(f"{len(arr)} rows for a field of {length}")
-            table[: len(arr), column : column + _width(rows, cols)] = arr.reshape(len(arr), -1)
+            if len(arr):
+                table[: len(arr), column : column + _width(rows, cols)] = arr.reshape(len(arr), -1)
         _fill(table, got, layout, length)
 
 

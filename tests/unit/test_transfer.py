@@ -35,5 +35,8 @@ def test_fill_then_read_gives_back_every_field():
     whole = short.to_numpy()
     np.testing.assert_array_equal(whole[:3], data["short"])
     assert not whole[3:].any()
+    transfer.fill([(scalar, np.zeros(0, np.float32)), (vector, data["vector"])])  # an empty array: zeros
+    assert not scalar.to_numpy().any()
+    np.testing.assert_array_equal(vector.to_numpy(), data["vector"])
     with pytest.raises(ValueError, match="rows for a field"):
         transfer.fill([(scalar, np.zeros(n + 1, np.float32))])
