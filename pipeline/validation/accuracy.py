@@ -23,6 +23,7 @@ test of speed: the tests run --quick and check the report's shape and arithmetic
 from __future__ import annotations
 
 import json
+import math
 import os
 import resource
 import subprocess
@@ -57,7 +58,7 @@ class Study:
 
 
 def _studies() -> dict[str, Study]:
-    from . import flow, heat, stability, walls
+    from . import flow, heat, splitting, stability, walls
 
     film_weiler = walls.FILM_TERMS.replace('laplacian = "morris"', 'laplacian = "weiler"')
     return {
@@ -76,6 +77,22 @@ def _studies() -> dict[str, Study]:
             (1.0e-3, 0.8e-3, 0.6e-3),
             {"enthalpy": lambda r, arch, q: heat.stefan(q, arch, spacing=r)},
             lambda r: r,
+        ),
+        "radiative_cooling": Study(
+            "radiative_cooling",
+            "dt_max s",
+            (4.0, 2.0, 1.0, 0.5),
+            (4.0, 2.0, 1.0),
+            {"explicit": lambda r, arch, q: heat.radiative_cooling(q, arch, dt_max=r)},
+            lambda r: r,
+        ),
+        "point_source": Study(
+            "point_source",
+            "radiation map texels",
+            (128, 256, 512, 1024),
+            (128, 256, 512),
+            {"depth map": lambda r, arch, q: heat.point_source(q, arch, resolution=int(r))},
+            lambda r: 1.0 / r,
         ),
         "hydrostatic": Study(
             "hydrostatic",
@@ -121,7 +138,24 @@ def _studies() -> dict[str, Study]:
             {
                 "WCSPH": lambda r, arch, q: flow.dambreak(q, arch, spacing=r),
                 "DFSPH": lambda r, arch, q: flow.dambreak(q, arch, spacing=r, scheme="dfsph"),
+                "DFSPH cfl 0.25": lambda r, arch, q: flow.dambreak(q, arch, spacing=r, scheme="dfsph", dfsph_cfl=0.25),
             },
+            lambda r: r,
+        ),
+        "hydrostatic_band": Study(
+            "hydrostatic_band",
+            "spacing m",
+            (0.04, 0.025, 0.0167, 0.0125),
+            (0.05, 0.04, 0.033),
+            {"split band": lambda r, arch, q: splitting.hydrostatic_band(q, arch, spacing=r)},
+            lambda r: r,
+        ),
+        "split_mass": Study(
+            "split_mass",
+            "spacing m",
+            (0.012, 0.01, 0.008, 0.006),
+            (0.014, 0.012, 0.01),
+            {"split and merge": lambda r, arch, q: splitting.split_mass(q, arch, spacing=r)},
             lambda r: r,
         ),
         "cantilever": Study(
@@ -247,9 +281,13 @@ def run_scaling_point(particles: int, arch: str) -> dict:
 
 
 def loglog_slope(x, y) -> float:
-    """Least-squares slope of log y against log x."""
-    lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
-    return float(np.polyfit(lx, ly, 1)[0]) if len(lx) >= 2 else float("nan")
+    """Least-squares slope of log y against log x, over the points with y > 0 (an exact answer,
+    such as a mass kept to the last bit, has no logarithm); NaN with fewer than two."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    keep = (x > 0) & (y > 0)
+    if keep.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(x[keep]), np.log(y[keep]), 1)[0])
 
 
 # ---------------------------------------------------------------- analysis
@@ -273,7 +311,8 @@ def analyse(rows: list[dict]) -> dict:
         orders = {}
         for method in dict.fromkeys(r["method"] for r in mine):
             pts = [r for r in mine if r["method"] == method and r["error"] > 0]
-            orders[method] = loglog_slope([r["h"] for r in pts], [r["error"] for r in pts])
+            slope = loglog_slope([r["h"] for r in pts], [r["error"] for r in pts])
+            orders[method] = None if math.isnan(slope) else slope  # JSON has no NaN
         finest = {m: min((r for r in mine if r["method"] == m), key=lambda r: r["h"]) for m in dict.fromkeys(orders)}
         cases[case] = {
             "orders": orders,
@@ -299,7 +338,7 @@ def _table(rows: list[dict], cases: dict) -> list[str]:
                 f"{r['particle_steps']:.3g} | {r['wall_s']:.3g} | {r['error']:.3g} | {r['tolerance']:g} | "
                 f"{'●' if r['pareto'] else ''} |"
             )
-        orders = ", ".join(f"{m} {o:.2f}" for m, o in info["orders"].items())
+        orders = ", ".join(f"{m} {_order(o)}" for m, o in info["orders"].items())
         within = ", ".join(f"{m} {'yes' if ok else 'NO'}" for m, ok in info["finest_within_tolerance"].items())
         lines += ["", f"Observed order (error ∝ h^p): {orders}. Finest resolution within tolerance: {within}.", ""]
         lines += [f"![{case}]({case}.png)", ""]
@@ -334,13 +373,17 @@ def _pyplot():
     return plt
 
 
+def _order(order: float | None) -> str:
+    return "n/a (fewer than two errors above zero)" if order is None else f"{order:.2f}"
+
+
 def _plot_case(case: str, rows: list[dict], info: dict, path: Path) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for method, order in info["orders"].items():
         pts = sorted((r for r in rows if r["method"] == method), key=lambda r: r["h"], reverse=True)
         wall = [max(r["wall_s"], PLOT_LIMIT_S) for r in pts]
-        ax.plot(wall, [r["error"] for r in pts], "o-", label=f"{method} (order {order:.2f})")
+        ax.plot(wall, [r["error"] for r in pts], "o-", label=f"{method} (order {_order(order)})")
     front = [r for r in rows if r["pareto"]]
     ax.scatter(
         [max(r["wall_s"], PLOT_LIMIT_S) for r in front],

@@ -210,7 +210,9 @@ def dambreak_shot(
     kernel: str = "cubic",
     tank_end: float = 0.8,
     scheme: str = "wcsph",
+    dfsph_cfl: float | None = None,
 ) -> str:
+    step = f"[solver.dfsph]\ncfl = {dfsph_cfl}\n" if dfsph_cfl is not None else ""
     return f"""
 [shot]
 name = "{name}"
@@ -230,12 +232,14 @@ material_overrides = {{ viscosity_table = [[20.0, 0.01]] }}
 scheme = "{scheme}"
 kernel = "{kernel}"
 [terms.viscosity]
-[terms.xsph]
+{step}[terms.xsph]
 epsilon = {xsph}
 """
 
 
-def dambreak(quick: bool, arch: str, spacing: float | None = None, scheme: str = "wcsph") -> CaseResult:
+def dambreak(
+    quick: bool, arch: str, spacing: float | None = None, scheme: str = "wcsph", dfsph_cfl: float | None = None
+) -> CaseResult:
     """Front position z/a against Martin & Moyce 1952 for T = t √(2g/a) ≤ 3: max relative error ≤ 5 %.
 
     The bench tank (1.6 m) stops the front at Z = 2.67 before T = 2.5; this case lengthens the tank
@@ -245,7 +249,7 @@ def dambreak(quick: bool, arch: str, spacing: float | None = None, scheme: str =
     t_max = 3.0 / math.sqrt(2 * G / a)
     samples = 24
     t0 = time.perf_counter()
-    sim = _simulation(dambreak_shot(s, 13, tank_end=2.0, scheme=scheme), arch)
+    sim = _simulation(dambreak_shot(s, 13, tank_end=2.0, scheme=scheme, dfsph_cfl=dfsph_cfl), arch)
     ts, zs = [0.0], [1.0]
     for k in range(1, samples + 1):
         t = t_max * k / samples

@@ -256,7 +256,7 @@ def radiative_time(temp: float, t0: float, t_inf: float, k: float) -> float:
     )
 
 
-def radiative_cooling(quick: bool, arch: str) -> CaseResult:
+def radiative_cooling(quick: bool, arch: str, dt_max: float | None = None) -> CaseResult:
     """A lumped body (one particle: Biot 0) cools by emission: t(T) within 0.5 % of the closed form.
 
     At 1/4, 1/2, 3/4 and all of the closed form's t(320 K), the closed form's t at the simulated T
@@ -281,7 +281,7 @@ phase = "solid"
 [solver]
 kernel = "cubic"
 gravity = [0.0, 0.0, 0.0]
-dt_max = {2.0 if quick else 0.5}
+dt_max = {dt_max or (2.0 if quick else 0.5)}
 [solver.wcsph]
 sound_speed = 1.0e-6
 [terms.emission]
@@ -323,7 +323,7 @@ ambient_c = {t_inf_k - CELSIUS}
 
 
 # ---------------------------------------------------------------- point-source irradiance
-def point_source(quick: bool, arch: str) -> CaseResult:
+def point_source(quick: bool, arch: str, resolution: int | None = None) -> CaseResult:
     """Point-source irradiance a·E·A on lit face particles within 2 %; zero in an occluder's shadow.
 
     A plate facing a point source, half of it behind a screen: lit front particles absorb
@@ -364,7 +364,7 @@ dt_max = 0.01
 [solver.wcsph]
 sound_speed = 1.0e-6
 [terms.radiation]
-resolution = {256 if quick else 512}
+resolution = {resolution or (256 if quick else 512)}
 """
     start = time.perf_counter()
     sim = _simulation(text, arch)

@@ -59,9 +59,9 @@ enabled = false
     )
 
 
-def hydrostatic_band(quick: bool, arch: str) -> CaseResult:
+def hydrostatic_band(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
     """Water column with a band of pre-split particles at rest: compression ≤ 1 % and RMS speed ≤ 1 % √(gH)."""
-    s = 0.025 if quick else 0.0125
+    s = spacing or (0.025 if quick else 0.0125)
     t_end = 0.8 if quick else 1.5
     t0 = time.perf_counter()
     sim = _simulation(band_column_shot(s, 1), arch)
@@ -132,9 +132,9 @@ every = 5
 """
 
 
-def split_mass(quick: bool, arch: str) -> CaseResult:
+def split_mass(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
     """A water block lands in a tank and splashes, splitting and merging: total mass kept to 1e-6."""
-    s = 0.008 if quick else 0.005
+    s = spacing or (0.008 if quick else 0.005)
     frames = 10 if quick else 24
     t0 = time.perf_counter()
     sim = _simulation(SPLASH.format(spacing=s), arch)

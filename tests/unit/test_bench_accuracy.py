@@ -3,6 +3,7 @@ known, and the quick set end to end (real runs, each study in its own process): 
 resolution, the report, the JSON and the plots."""
 
 import json
+import math
 
 import pytest
 
@@ -20,6 +21,8 @@ def test_pareto_keeps_only_the_points_nothing_beats():
 def test_the_order_is_the_slope_of_log_error_against_log_h():
     h = [0.4, 0.2, 0.1, 0.05]
     assert loglog_slope(h, [3.0 * x**2 for x in h]) == pytest.approx(2.0)
+    assert loglog_slope(h, [0.0, 0.2**2, 0.0, 0.05**2]) == pytest.approx(2.0)  # exact points left out
+    assert math.isnan(loglog_slope(h, [0.0, 0.0, 0.0, 1e-3]))
     rows = [
         {"case": "c", "method": m, "h": x, "error": k * x**p, "wall_s": 1 / x, "within_tolerance": x < 0.1}
         for m, k, p in (("a", 1.0, 1.0), ("b", 0.1, 2.0))
