@@ -12,6 +12,7 @@ table, writes shots.json and shots.png under --out.
 from __future__ import annotations
 
 import collections
+import copy
 import json
 import os
 import resource
@@ -19,6 +20,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from .launches import LaunchCounts, counting
 
 DEFAULT_SHOTS = ("shots/candle.toml", "shots/wax_block_lamp.toml", "shots/wax_slope.toml")  # the contact sheets
 SEED_TABLE_2 = {"particles": 29162, "cpu_frames_per_s": 0.067, "gpu_frames_per_s": 6.649}
@@ -28,11 +31,13 @@ class _FrameClock:
     """The stages' progress callback: the wall time of every frame of every stage, and the limit
     counts of the simulate stage's detail lines."""
 
-    def __init__(self):
+    def __init__(self, launches=None):
         self.t0 = time.perf_counter()
         self.last: dict[str, float] = {}
         self.frames: dict[str, list[float]] = collections.defaultdict(list)
         self.details: list[str] = []
+        self.launches = launches  # a LaunchCounts: its counts at the first frame's end are kept
+        self.after_first = None
 
     def __call__(self, stage: str, done: int, total: int, detail: str = "") -> None:
         now = time.perf_counter()
@@ -40,6 +45,18 @@ class _FrameClock:
         self.last[stage] = now
         if stage == "simulate":
             self.details.append(detail)
+            if len(self.details) == 1 and self.launches is not None:
+                self.after_first = copy.deepcopy(self.launches)
+
+    def launch_figures(self) -> dict:
+        """Launches and host syncs per substep after the first frame (set-up and compiles apart)."""
+        if self.launches is None or self.after_first is None or len(self.details) < 2:
+            return {}
+        steps = sum(_substeps(d) for d in self.details[1:])
+        later = LaunchCounts(
+            self.launches.launches - self.after_first.launches, self.launches.syncs - self.after_first.syncs
+        )
+        return later.per(steps)
 
     def start(self, stage: str) -> None:
         self.last[stage] = time.perf_counter()
@@ -57,13 +74,14 @@ def measure_one(shot_path: Path, out: Path, arch: str, frames: int | None, overr
     runtime.init(arch)
     first, last = shot.spec.shot.frames
     end = last if frames is None else min(last, first + frames)
-    clock = _FrameClock()
-    options = RunOptions(frames=(first, end), overwrite=True, arch=arch, progress=clock)
-    dirs = RunDirs(out / shot.run_name)
-    stats = {}
-    for stage in ("simulate", "render"):
-        clock.start(stage)
-        stats |= run_stages(shot, dirs, [stage], options)
+    with counting() as launches:
+        clock = _FrameClock(launches)
+        options = RunOptions(frames=(first, end), overwrite=True, arch=arch, progress=clock)
+        dirs = RunDirs(out / shot.run_name)
+        clock.start("simulate")
+        stats = run_stages(shot, dirs, ["simulate"], options)
+    clock.start("render")
+    stats |= run_stages(shot, dirs, ["render"], options)
     sim, steps = clock.frames["simulate"], stats["simulate"]["substeps"]
     render = clock.frames.get("render", [])
     return {
@@ -81,11 +99,18 @@ def measure_one(shot_path: Path, out: Path, arch: str, frames: int | None, overr
         "particle_steps_per_s": stats["simulate"]["particles"] * steps / max(sum(sim), 1e-9),
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "resolution": list(shot.spec.render.resolution),
+        **clock.launch_figures(),
     }
 
 
 def _mean(xs: list[float]) -> float:
     return sum(xs) / len(xs)
+
+
+def _substeps(detail: str) -> int:
+    """`substeps 7 (heating 6, cfl 1)` -> 7."""
+    words = detail.split()
+    return int(words[1]) if len(words) > 1 and words[0] == "substeps" and words[1].isdigit() else 0
 
 
 def _limits(details: list[str]) -> dict[str, int]:
@@ -125,7 +150,7 @@ def run_cli(args) -> int:
 
 
 def _print(rows: list[dict]) -> None:
-    head = f"{'run':<24}{'particles':>10}{'boundary':>10}{'steps/fr':>9}{'sim s/fr':>9}{'fr/s':>7}{'render s/fr':>12}{'Mpst/s':>8}{'peak MB':>9}  bound by"
+    head = f"{'run':<24}{'particles':>10}{'boundary':>10}{'steps/fr':>9}{'sim s/fr':>9}{'fr/s':>7}{'render s/fr':>12}{'Mpst/s':>8}{'peak MB':>9}{'launch/st':>10}{'sync/st':>8}  bound by"
     print("\n" + head)
     for r in rows:
         fps = 1.0 / r["simulate_s_per_frame"] if r["simulate_s_per_frame"] else float("nan")
@@ -133,7 +158,8 @@ def _print(rows: list[dict]) -> None:
         print(
             f"{r['run']:<24}{r['particles']:>10}{r['boundary_particles']:>10}{r['substeps_per_frame']:>9.1f}"
             f"{r['simulate_s_per_frame']:>9.2f}{fps:>7.2f}{(r['render_s_per_frame'] or float('nan')):>12.2f}"
-            f"{r['particle_steps_per_s'] / 1e6:>8.2f}{r['peak_memory_mb']:>9.0f}  {bound}"
+            f"{r['particle_steps_per_s'] / 1e6:>8.2f}{r['peak_memory_mb']:>9.0f}"
+            f"{r.get('launches_per_substep', float('nan')):>10.1f}{r.get('host_syncs_per_substep', float('nan')):>8.1f}  {bound}"
         )
     t = SEED_TABLE_2
     print(

@@ -27,6 +27,11 @@ def test_bench_shots_runs_each_shot_and_writes_its_row(tmp_path, capsys):
     assert row["substeps_per_frame"] > 0 and sum(row["bound_by"].values()) == row["substeps_per_frame"] * 2
     assert row["simulate_s_per_frame"] > 0 and row["render_s_per_frame"] > 0 and row["peak_memory_mb"] > 0
     assert row["resolution"] == [160, 90]
+    # one substep launches at least its scheme's passes (build, forces, integration) and reads back
+    # at least the neighbour lists' overflow flag; per-kernel counts sum to no more than the total
+    assert row["launches_per_substep"] >= 3 and row["host_syncs_per_substep"] >= 1
+    assert sum(row["top_launches"].values()) <= row["launches_per_substep"] + 1e-9
+    assert sum(row["host_syncs_by_kind"].values()) > 0
     assert (tmp_path / "bench" / "shots" / "shots.png").stat().st_size > 0
     out = capsys.readouterr().out
     assert "tiny_drop" in out and "seed Table 2" in out
