@@ -232,10 +232,6 @@ def _golden_stride(blocks: int) -> int:
     return 1
 
 
-def _np_dtype(ti_dtype):
-    return {ti.f32: np.float32, ti.f64: np.float64, ti.i32: np.int32, ti.i64: np.int64}[ti_dtype]
-
-
 @ti.kernel
 def _keep_order(keep: ti.template(), order: ti.template(), kept: ti.template(), first: ti.i32, n: ti.i32):
     ti.loop_config(serialize=True)
