@@ -28,6 +28,7 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ import numpy as np
 
 from pipeline.errors import BadInput
 
+PEER_DFSPH = "SPlisHSPlasH DFSPH"  # the peer's method label on the dam break and hydrostatic plots
 POINT_LINE = "  point: "  # how a study's process marks its per-point progress lines on stderr
 PLOT_LIMIT_S = 1e-3  # the plots' floor of wall seconds (a point can cost less than a millisecond)
 
@@ -58,8 +60,11 @@ class Study:
 
 
 def _studies() -> dict[str, Study]:
-    from . import flow, heat, splitting, stability, walls
+    from . import flow, heat, peer, splitting, stability, walls
 
+    # the peer's points, measured in the same run, where it is installed
+    hydrostatic_peer = {PEER_DFSPH: lambda r, arch, q: peer.hydrostatic(q, arch, spacing=r)} if peer.installed() else {}
+    dambreak_peer = {PEER_DFSPH: lambda r, arch, q: peer.dambreak(q, arch, spacing=r)} if peer.installed() else {}
     film_weiler = walls.FILM_TERMS.replace('laplacian = "morris"', 'laplacian = "weiler"')
     return {
         "gaussian_conduction": Study(
@@ -73,7 +78,7 @@ def _studies() -> dict[str, Study]:
         "stefan": Study(
             "stefan",
             "spacing m",
-            (0.6e-3, 0.4e-3, 0.3e-3, 0.2e-3),
+            (0.8e-3, 0.6e-3, 0.4e-3, 0.3e-3),
             (1.0e-3, 0.8e-3, 0.6e-3),
             {"enthalpy": lambda r, arch, q: heat.stefan(q, arch, spacing=r)},
             lambda r: r,
@@ -97,18 +102,19 @@ def _studies() -> dict[str, Study]:
         "hydrostatic": Study(
             "hydrostatic",
             "spacing m",
-            (0.04, 0.025, 0.0167, 0.0125),
+            (0.05, 0.04, 0.025, 0.0167),
             (0.05, 0.04, 0.033),
             {
                 "WCSPH": lambda r, arch, q: flow.hydrostatic(q, arch, spacing=r),
                 "DFSPH": lambda r, arch, q: stability.hydrostatic_dfsph(q, arch, spacing=r),
-            },
+            }
+            | hydrostatic_peer,
             lambda r: r,
         ),
         "poiseuille": Study(
             "poiseuille",
             "layers",
-            (8, 12, 16, 24),
+            (6, 8, 12, 16),
             (6, 8, 10),
             {
                 "explicit morris": lambda r, arch, q: flow.poiseuille(q, arch, laplacian="morris", layers=r),
@@ -122,7 +128,7 @@ def _studies() -> dict[str, Study]:
         "film_flow": Study(
             "film_flow",
             "layers",
-            (6, 8, 12, 16),
+            (4, 6, 8, 12),
             (4, 6, 8),
             {
                 "morris": lambda r, arch, q: walls.film_flow(q, arch, layers=(r,)),
@@ -139,13 +145,14 @@ def _studies() -> dict[str, Study]:
                 "WCSPH": lambda r, arch, q: flow.dambreak(q, arch, spacing=r),
                 "DFSPH": lambda r, arch, q: flow.dambreak(q, arch, spacing=r, scheme="dfsph"),
                 "DFSPH cfl 0.25": lambda r, arch, q: flow.dambreak(q, arch, spacing=r, scheme="dfsph", dfsph_cfl=0.25),
-            },
+            }
+            | dambreak_peer,
             lambda r: r,
         ),
         "hydrostatic_band": Study(
             "hydrostatic_band",
             "spacing m",
-            (0.04, 0.025, 0.0167, 0.0125),
+            (0.05, 0.04, 0.033),
             (0.05, 0.04, 0.033),
             {"split band": lambda r, arch, q: splitting.hydrostatic_band(q, arch, spacing=r)},
             lambda r: r,
@@ -153,7 +160,7 @@ def _studies() -> dict[str, Study]:
         "split_mass": Study(
             "split_mass",
             "spacing m",
-            (0.012, 0.01, 0.008, 0.006),
+            (0.014, 0.012, 0.01, 0.008),
             (0.014, 0.012, 0.01),
             {"split and merge": lambda r, arch, q: splitting.split_mass(q, arch, spacing=r)},
             lambda r: r,
@@ -161,7 +168,7 @@ def _studies() -> dict[str, Study]:
         "cantilever": Study(
             "cantilever",
             "layers",
-            (4, 6, 8),
+            (3, 4, 5),
             (3, 4, 5),
             {"elastic": lambda r, arch, q: stability.cantilever(q, arch, layers=r)},
             lambda r: 1.0 / r,
@@ -185,9 +192,20 @@ def run_study(name: str, quick: bool, arch: str) -> list[dict]:
     for method, run in study.methods.items():
         for res in study.resolutions(quick):
             t0 = time.perf_counter()
-            with recording() as sims:
-                result = run(res, arch, quick)
-            particles = max((s.state.n_dynamic for s in sims), default=result.particles)
+            try:
+                with recording() as sims:
+                    result = run(res, arch, quick)
+            except Exception as exc:  # one point's failure (a blow-up, the peer's crash) is a result too
+                rows.append(_failed_point(study, method, res, exc, time.perf_counter() - t0))
+                continue
+            # a peer's run reports its own cost; tallow's are read off the simulations the case built
+            cost = result.details.get("peer_cost") or {
+                "particles": max((s.state.n_dynamic for s in sims), default=result.particles),
+                "substeps": sum(s.substeps for s in sims),
+                "particle_steps": sum(s.state.n_dynamic * s.substeps for s in sims),
+                "wall_s": sum(s.clock.run_s() for s in sims),
+            }
+            cost.setdefault("particle_steps", cost["particles"] * cost["substeps"])
             rows.append(
                 {
                     "case": study.case,
@@ -198,11 +216,12 @@ def run_study(name: str, quick: bool, arch: str) -> list[dict]:
                     "error": float(result.error),
                     "tolerance": float(result.tolerance),
                     "within_tolerance": bool(result.error <= result.tolerance),
-                    "particles": int(particles),
-                    "substeps": int(sum(s.substeps for s in sims)),
-                    "particle_steps": int(sum(s.state.n_dynamic * s.substeps for s in sims)),
-                    "wall_s": float(sum(s.clock.run_s() for s in sims)),
+                    "particles": int(cost["particles"]),
+                    "substeps": int(cost["substeps"]),
+                    "particle_steps": int(cost["particle_steps"]),
+                    "wall_s": float(cost["wall_s"]),
                     "total_s": round(time.perf_counter() - t0, 2),
+                    "details": {k: v for k, v in result.details.items() if k != "peer_cost"},
                 }
             )
             r = rows[-1]
@@ -218,11 +237,26 @@ def run_study(name: str, quick: bool, arch: str) -> list[dict]:
     return rows
 
 
+def _failed_point(study: Study, method: str, res, exc: Exception, seconds: float) -> dict:
+    reason = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"[:300]
+    print(f"{POINT_LINE}{method} {res:g}: FAILED ({reason})", file=sys.stderr, flush=True)
+    return {
+        "case": study.case,
+        "method": method,
+        "axis": study.axis,
+        "resolution": res,
+        "h": study.h(res),
+        "failed": reason,
+        "peer": method == PEER_DFSPH,
+        "total_s": round(seconds, 2),
+    }
+
+
 # ---------------------------------------------------------------- scaling
 DAMBREAK_COLUMN_M3 = 0.6 * 1.2 * 0.6  # the reference dam break's water column (flow.dambreak_shot)
 SCALING_FULL = (10_000, 31_600, 100_000, 316_000, 1_000_000)
 SCALING_QUICK = (5_000, 10_000, 20_000)
-SCALING_SUBSTEPS = 6  # timed substeps per size, after the first
+SCALING_SUBSTEPS = 9  # timed substeps per size, after the first, in calls of a few each
 
 
 def field_bytes(sim) -> int:
@@ -265,15 +299,20 @@ def run_scaling_point(particles: int, arch: str) -> dict:
     t0 = time.perf_counter()
     sim = _simulation(dambreak_shot(round(spacing, 6), 2, name="scaling"), arch)
     setup = time.perf_counter() - t0
+    blocks = []  # mean seconds per substep of each call's substeps (after the compiling first)
     while sim.clock.rest_count < SCALING_SUBSTEPS:
+        s0, n0 = sim.clock.rest_s, sim.clock.rest_count
         sim.advance_to(sim.time + 2e-4, 1001)  # a few substeps per call at these spacings
+        if sim.clock.rest_count > n0:
+            blocks.append((sim.clock.rest_s - s0) / (sim.clock.rest_count - n0))
     total = sim.state.n_dynamic + sim.state.n_boundary
     return {
         "particles": int(sim.state.n_dynamic),
         "boundary_particles": int(sim.state.n_boundary),
         "spacing_m": spacing,
         "setup_s": round(setup, 2),
-        "substep_s": sim.clock.per_substep(),
+        "substep_s": min(blocks),  # the best block: a background blip on 2 cores doubles a mean
+        "mean_substep_s": sim.clock.per_substep(),
         "timed_substeps": sim.clock.rest_count,
         "solver_bytes_per_particle": field_bytes(sim) / total,
         "peak_memory_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
@@ -360,7 +399,13 @@ def _scaling_lines(scaling: dict) -> list[str]:
             f"| {p['particles']} | {p['boundary_particles']} | {p['substep_s']:.4g} | {per:.0f} | "
             f"{p['solver_bytes_per_particle']:.0f} | {p['peak_memory_mb']:.0f} |"
         )
-    lines += ["", f"Log-log slope of substep seconds against particles: **{scaling['slope']:.3f}**.", ""]
+    lines += [
+        "",
+        f"Log-log slope of substep seconds against all particles (dynamic and boundary): **{scaling['slope']:.3f}**; "
+        f"against the dynamic particles alone (the walls' share falls as the tank grows): {scaling['slope_dynamic']:.3f}. "
+        "Substep s: the best of the timed calls' means.",
+        "",
+    ]
     return lines + ["![scaling](scaling.png)", ""]
 
 
@@ -438,7 +483,10 @@ def write_report(report: dict, out: Path) -> Path:
         "the case is both cheaper and more accurate.",
         "",
     ]
-    failed = [f"- {f['study']}: exit {f['exit']}: {f['error']}" for f in report["failed"]]
+    failed = [
+        f"- {f['study']}: " + (f"exit {f['exit']}: " if f["exit"] is not None else "") + f["error"]
+        for f in report["failed"]
+    ]
     body = _table(rows, cases) + _scaling_lines(scaling) + (["## Failed", "", *failed, ""] if failed else [])
     path = out / "report.md"
     path.write_text("\n".join(head + body))
@@ -459,15 +507,29 @@ def _machine() -> str:
 
 
 def _child(args: list[str]) -> tuple[object | None, dict | None]:
-    """Runs `python -m pipeline.validation.accuracy ...` in its own process: (its JSON, or a failure)."""
-    done = subprocess.run([sys.executable, "-m", "pipeline.validation.accuracy", *args], capture_output=True, text=True)
-    for line in done.stderr.splitlines():  # the child's per-point lines (and nothing of Taichi's)
-        if line.startswith(POINT_LINE):
-            sys.stderr.write(line + "\n")
-    if done.returncode != 0:
-        sys.stderr.write(done.stderr[-4000:])
-        return None, {"exit": done.returncode, "error": (done.stderr.strip().splitlines() or [""])[-1]}
-    return json.loads(done.stdout.strip().splitlines()[-1]), None
+    """Runs `python -m pipeline.validation.accuracy ...` in its own process: (its JSON, or a failure).
+    Relays the child's per-point lines as they come (and nothing of Taichi's); its JSON goes through
+    a file, so that a long answer cannot fill a pipe the parent is not reading."""
+    with tempfile.TemporaryFile("w+") as answer:
+        child = subprocess.Popen(
+            [sys.executable, "-m", "pipeline.validation.accuracy", *args],
+            stdout=answer,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        tail: list[str] = []
+        for line in child.stderr:
+            if line.startswith(POINT_LINE):
+                sys.stderr.write(line)
+                sys.stderr.flush()
+            tail = (tail + [line])[-60:]
+        code = child.wait()
+        answer.seek(0)
+        out = answer.read()
+    if code != 0:
+        sys.stderr.write("".join(tail))
+        return None, {"exit": code, "error": (tail[-1].strip() if tail else "")}
+    return json.loads(out.strip().splitlines()[-1]), None
 
 
 def run_cli(args) -> int:
@@ -496,13 +558,23 @@ def run_cli(args) -> int:
         if failure:
             failed.append({"study": name} | failure)
         else:
-            rows += got
+            rows += [r for r in got if "failed" not in r]
+            failed += [
+                {
+                    "study": f"{name}: {r['method']} {r['resolution']:g}",
+                    "exit": None,
+                    "error": r["failed"],
+                    "peer": r["peer"],
+                }
+                for r in got
+                if "failed" in r
+            ]
     cases = analyse(rows)
     scaling = {"points": scaling_points}
     if len(scaling_points) >= 2:
-        scaling["slope"] = loglog_slope(
-            [p["particles"] + p["boundary_particles"] for p in scaling_points], [p["substep_s"] for p in scaling_points]
-        )
+        cost = [p["substep_s"] for p in scaling_points]
+        scaling["slope"] = loglog_slope([p["particles"] + p["boundary_particles"] for p in scaling_points], cost)
+        scaling["slope_dynamic"] = loglog_slope([p["particles"] for p in scaling_points], cost)
     command = "tallow bench accuracy" + (" --quick" if quick else "") + "".join(f" {n}" for n in args.shots)
     report = {
         "date": time.strftime("%Y-%m-%d %H:%M"),
@@ -523,7 +595,15 @@ def run_cli(args) -> int:
     else:
         print("\n".join(_table(rows, cases) + _scaling_lines(scaling)))
         print(f"wrote {path}, {out / 'accuracy.json'} and the plots (load average {os.getloadavg()[0]:.2f})")
-    return 1 if failed else 0
+    # the peer's own crash is reported, not tallow's failure
+    return 1 if any(not f.get("peer") for f in failed) else 0
+
+
+def _plain(value):
+    """JSON for what a case's details may hold besides Python numbers: NumPy scalars and arrays."""
+    if isinstance(value, np.generic | np.ndarray):
+        return value.tolist()
+    return str(value)
 
 
 def main(argv: list[str]) -> int:
@@ -532,7 +612,7 @@ def main(argv: list[str]) -> int:
     if argv[0] == "--study":
         name, mode, arch = argv[1:4]
         runtime.init(arch)
-        print(json.dumps(run_study(name, mode == "quick", arch)))
+        print(json.dumps(run_study(name, mode == "quick", arch), default=_plain))
     elif argv[0] == "--scaling":
         particles, arch = int(argv[1]), argv[2]
         runtime.init(arch)

@@ -16,8 +16,12 @@ from pipeline.shot import load_shot
 
 from .common import WAX_SLOPE_CASE, CaseResult, G, _liquid, _simulation
 
-
 # ---------------------------------------------------------------- hydrostatic column
+HYDROSTATIC_TOLERANCE = 0.01  # mean compression after settling
+HYDROSTATIC_XSPH = 0.5
+DAMBREAK_XSPH = 0.05
+
+
 def hydrostatic_shot(spacing: float, name: str = "hydrostatic", solver: str = "") -> str:
     """A 0.2 x 0.4 x 0.2 m water column in a 0.6 m tank; `solver` is an extra TOML block."""
     return f"""
@@ -36,7 +40,7 @@ phase = "liquid"
 {solver}
 [terms.viscosity]
 [terms.xsph]
-epsilon = 0.5
+epsilon = {HYDROSTATIC_XSPH}
 """
 
 
@@ -76,8 +80,8 @@ def hydrostatic(quick: bool, arch: str, spacing: float | None = None) -> CaseRes
         "hydrostatic",
         "mean compression after settling",
         err,
-        0.01,
-        err <= 0.01 and leaks == 0,
+        HYDROSTATIC_TOLERANCE,
+        err <= HYDROSTATIC_TOLERANCE and leaks == 0,
         len(y),
         round(time.perf_counter() - t0, 2),
         {
@@ -206,7 +210,7 @@ def dambreak_shot(
     spacing: float,
     frames: int,
     name: str = "dambreak",
-    xsph: float = 0.05,
+    xsph: float = DAMBREAK_XSPH,
     kernel: str = "cubic",
     tank_end: float = 0.8,
     scheme: str = "wcsph",
@@ -237,6 +241,22 @@ epsilon = {xsph}
 """
 
 
+DAMBREAK_A = 0.6  # m, the column's width (and Martin & Moyce's a)
+DAMBREAK_TOLERANCE = 0.05
+
+
+def dambreak_samples(samples: int = 24) -> list[float]:
+    """The simulated times at which the front is sampled: T = t √(2g/a) up to 3, evenly."""
+    t_max = 3.0 / math.sqrt(2 * G / DAMBREAK_A)
+    return [t_max * k / samples for k in range(1, samples + 1)]
+
+
+def martin_moyce_error(ts: list[float], zs: list[float]) -> tuple[float, dict]:
+    """(max |Z − Z_MM| / Z_MM, per-T relative errors) for the front history Z(T), T ≤ its last."""
+    rel = {f"T={T}": (float(np.interp(T, ts, zs)) - Z) / Z for T, Z in MARTIN_MOYCE if T <= ts[-1]}
+    return max(abs(v) for v in rel.values()), rel
+
+
 def dambreak(
     quick: bool, arch: str, spacing: float | None = None, scheme: str = "wcsph", dfsph_cfl: float | None = None
 ) -> CaseResult:
@@ -244,27 +264,23 @@ def dambreak(
 
     The bench tank (1.6 m) stops the front at Z = 2.67 before T = 2.5; this case lengthens the tank
     to 2.8 m so that the front runs free for every T ≤ 3 (the column is the bench's, a = 0.6 m)."""
-    a = 0.6
+    a = DAMBREAK_A
     s = spacing or (0.04 if quick else 0.024)
-    t_max = 3.0 / math.sqrt(2 * G / a)
-    samples = 24
     t0 = time.perf_counter()
     sim = _simulation(dambreak_shot(s, 13, tank_end=2.0, scheme=scheme, dfsph_cfl=dfsph_cfl), arch)
     ts, zs = [0.0], [1.0]
-    for k in range(1, samples + 1):
-        t = t_max * k / samples
+    for k, t in enumerate(dambreak_samples(), start=1):
         sim.advance_to(t, 1000 + k)
         x = _liquid(sim)["position"][:, 0]
         ts.append(t * math.sqrt(2 * G / a))
         zs.append(float((x.max() + s / 2 + 0.8) / a))
-    rel = {f"T={T}": (float(np.interp(T, ts, zs)) - Z) / Z for T, Z in MARTIN_MOYCE if T <= ts[-1]}
-    err = max(abs(v) for v in rel.values())
+    err, rel = martin_moyce_error(ts, zs)
     return CaseResult(
         "dambreak",
         "max |Z − Z_MM| / Z_MM for T ≤ 3",
         err,
-        0.05,
-        err <= 0.05,
+        DAMBREAK_TOLERANCE,
+        err <= DAMBREAK_TOLERANCE,
         sim.state.n_dynamic,
         round(time.perf_counter() - t0, 2),
         {k: round(v, 4) for k, v in rel.items()} | {"spacing": s},

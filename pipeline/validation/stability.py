@@ -23,6 +23,9 @@ def _fresh_density(sim) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- DFSPH hydrostatic column
+DFSPH_HYDROSTATIC_TOLERANCE = 0.001  # mean compression after settling
+
+
 def hydrostatic_dfsph(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
     """DFSPH water column at rest: mean compression |ρ/ρ0 − 1|⁺ after settling ≤ 0.1 %, nothing leaks."""
     s = spacing or (0.025 if quick else 0.0125)
@@ -66,8 +69,8 @@ max_density_error = 0.0005""",
         "hydrostatic_dfsph",
         "mean compression after settling (DFSPH)",
         err,
-        0.001,
-        err <= 0.001 and leaks == 0,
+        DFSPH_HYDROSTATIC_TOLERANCE,
+        err <= DFSPH_HYDROSTATIC_TOLERANCE and leaks == 0,
         sim.state.n_dynamic,
         round(time.perf_counter() - t0, 2),
         {

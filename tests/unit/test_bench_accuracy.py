@@ -8,7 +8,8 @@ import math
 import pytest
 
 from pipeline.cli import main
-from pipeline.validation.accuracy import analyse, loglog_slope, pareto
+from pipeline.validation import peer
+from pipeline.validation.accuracy import PEER_DFSPH, analyse, loglog_slope, pareto
 
 
 def test_pareto_keeps_only_the_points_nothing_beats():
@@ -42,7 +43,10 @@ def test_the_quick_report_has_every_point_and_the_figures_add_up(tmp_path, capsy
     report = json.loads((out / "accuracy.json").read_text())
     rows = report["rows"]
     got = {(r["case"], r["method"]) for r in rows}
-    assert got == {("gaussian_conduction", "cubic"), ("hydrostatic", "WCSPH"), ("hydrostatic", "DFSPH")}
+    expected = {("gaussian_conduction", "cubic"), ("hydrostatic", "WCSPH"), ("hydrostatic", "DFSPH")}
+    if peer.installed():  # the dev install has it: the peer's column, measured in the same run
+        expected.add(("hydrostatic", PEER_DFSPH))
+    assert got == expected
     for case, method in got:
         mine = [r for r in rows if (r["case"], r["method"]) == (case, method)]
         assert len(mine) >= 3  # at least three resolutions each
@@ -72,3 +76,15 @@ def test_an_unknown_case_is_refused_and_nothing_is_written(tmp_path, capsys):
     assert main(["bench", "accuracy", "no_such_case", "--out", str(tmp_path)]) == 2
     assert "no_such_case" in capsys.readouterr().err
     assert not (tmp_path / "accuracy").exists()
+
+
+@pytest.mark.skipif(not peer.installed(), reason="SPlisHSPlasH (pysplishsplash, in the dev install) is absent")
+def test_the_peer_dam_break_is_scored_on_tallows_metric():
+    """SPlisHSPlasH's dam break at a coarse spacing: its front history against Martin & Moyce, the
+    error the worst of the per-T errors, and its cost its own substeps."""
+    got = peer.dambreak(True, "cpu", spacing=0.1)
+    per_t = {k: v for k, v in got.details.items() if k.startswith("T=")}
+    assert len(per_t) == 4  # Martin & Moyce's points up to T = 3
+    assert got.error == pytest.approx(max(abs(v) for v in per_t.values()), abs=1e-4)
+    cost = got.details["peer_cost"]
+    assert cost["substeps"] > 10 and cost["wall_s"] > 0 and cost["particles"] == got.particles > 100
