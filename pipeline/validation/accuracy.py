@@ -438,7 +438,9 @@ def _plot_case(case: str, rows: list[dict], info: dict, path: Path) -> None:
         edgecolors="k",
         label="Pareto front",
     )
-    ax.axhline(rows[0]["tolerance"], color="grey", ls=":", label="tolerance")
+    for k, tol in enumerate(sorted({r["tolerance"] for r in rows})):  # methods may differ (DFSPH's is tighter)
+        methods = ", ".join(dict.fromkeys(r["method"] for r in rows if r["tolerance"] == tol))
+        ax.axhline(tol, color="grey", ls=[":", "--", "-."][k % 3], label=f"tolerance ({methods})")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall seconds of the substeps")

@@ -274,6 +274,11 @@ def dambreak(
         x = _liquid(sim)["position"][:, 0]
         ts.append(t * math.sqrt(2 * G / a))
         zs.append(float((x.max() + s / 2 + 0.8) / a))
+    return dambreak_result(ts, zs, sim.state.n_dynamic, time.perf_counter() - t0, {"spacing": s})
+
+
+def dambreak_result(ts: list[float], zs: list[float], particles: int, seconds: float, details: dict) -> CaseResult:
+    """The dam-break case's result for a front history Z(T), tallow's or the peer's."""
     err, rel = martin_moyce_error(ts, zs)
     return CaseResult(
         "dambreak",
@@ -281,9 +286,9 @@ def dambreak(
         err,
         DAMBREAK_TOLERANCE,
         err <= DAMBREAK_TOLERANCE,
-        sim.state.n_dynamic,
-        round(time.perf_counter() - t0, 2),
-        {k: round(v, 4) for k, v in rel.items()} | {"spacing": s},
+        particles,
+        round(seconds, 2),
+        {k: round(v, 4) for k, v in rel.items()} | details,
     )
 
 

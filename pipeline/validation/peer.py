@@ -24,9 +24,9 @@ import numpy as np
 from .common import CaseResult, G
 from .flow import (
     DAMBREAK_A,
-    DAMBREAK_TOLERANCE,
     DAMBREAK_XSPH,
     HYDROSTATIC_XSPH,
+    dambreak_result,
     dambreak_samples,
     martin_moyce_error,
 )
@@ -74,20 +74,10 @@ def dambreak(quick: bool, arch: str, spacing: float | None = None) -> CaseResult
     scale = math.sqrt(2 * G / DAMBREAK_A)
     ts = [0.0] + [p["time"] * scale for p in r["samples"]]
     zs = [1.0] + [(p["front_x"] + s / 2 + 0.8) / DAMBREAK_A for p in r["samples"]]
-    err, rel = martin_moyce_error(ts, zs)
     # the same error on the front of the 99th percentile of x: how much of the lead is a few particles
     err_p99, _ = martin_moyce_error(ts, [1.0] + [(p["front_x_p99"] + s / 2 + 0.8) / DAMBREAK_A for p in r["samples"]])
-    return CaseResult(
-        "dambreak",
-        "max |Z − Z_MM| / Z_MM for T ≤ 3",
-        err,
-        DAMBREAK_TOLERANCE,
-        err <= DAMBREAK_TOLERANCE,
-        r["particles"],
-        round(time.perf_counter() - t0, 2),
-        {k: round(v, 4) for k, v in rel.items()}
-        | {"error_of_the_p99_front": round(err_p99, 4), "spacing": s, "peer_cost": _cost(r)},
-    )
+    details = {"error_of_the_p99_front": round(err_p99, 4), "spacing": s, "peer_cost": _cost(r)}
+    return dambreak_result(ts, zs, r["particles"], time.perf_counter() - t0, details)
 
 
 def hydrostatic(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
