@@ -22,6 +22,7 @@ test of speed: the tests run --quick and check the report's shape and arithmetic
 
 from __future__ import annotations
 
+import collections
 import json
 import math
 import os
@@ -207,12 +208,8 @@ def run_study(name: str, quick: bool, arch: str) -> list[dict]:
             }
             cost.setdefault("particle_steps", cost["particles"] * cost["substeps"])
             rows.append(
-                {
-                    "case": study.case,
-                    "method": method,
-                    "axis": study.axis,
-                    "resolution": res,
-                    "h": study.h(res),
+                _point(study, method, res)
+                | {
                     "error": float(result.error),
                     "tolerance": float(result.tolerance),
                     "within_tolerance": bool(result.error <= result.tolerance),
@@ -237,15 +234,15 @@ def run_study(name: str, quick: bool, arch: str) -> list[dict]:
     return rows
 
 
+def _point(study: Study, method: str, res) -> dict:
+    """What names a point of a study, measured or failed."""
+    return {"case": study.case, "method": method, "axis": study.axis, "resolution": res, "h": study.h(res)}
+
+
 def _failed_point(study: Study, method: str, res, exc: Exception, seconds: float) -> dict:
     reason = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"[:300]
     print(f"{POINT_LINE}{method} {res:g}: FAILED ({reason})", file=sys.stderr, flush=True)
-    return {
-        "case": study.case,
-        "method": method,
-        "axis": study.axis,
-        "resolution": res,
-        "h": study.h(res),
+    return _point(study, method, res) | {
         "failed": reason,
         "peer": method == PEER_DFSPH,
         "total_s": round(seconds, 2),
@@ -519,12 +516,12 @@ def _child(args: list[str]) -> tuple[object | None, dict | None]:
             stderr=subprocess.PIPE,
             text=True,
         )
-        tail: list[str] = []
+        tail: collections.deque[str] = collections.deque(maxlen=60)  # for a failure's message
         for line in child.stderr:
             if line.startswith(POINT_LINE):
                 sys.stderr.write(line)
                 sys.stderr.flush()
-            tail = (tail + [line])[-60:]
+            tail.append(line)
         code = child.wait()
         answer.seek(0)
         out = answer.read()
