@@ -134,6 +134,16 @@ class Dfsph(SchemeBase):
     # ------------------------------------------------------------ one Jacobi solver for both constraints
     @ti.kernel
     def residual(self, dt: ti.f32, density: ti.template(), omega: ti.f32) -> ti.f64:
+        return self._residual(dt, density, omega)
+
+    @ti.kernel
+    def iterate(self, dt: ti.f32, density: ti.template(), omega: ti.f32, scale: ti.f32, warm: ti.template()) -> ti.f64:
+        """One Jacobi iteration in one launch: the correction, then the new residual."""
+        self._correct(dt, density, scale, warm)
+        return self._residual(dt, density, omega)
+
+    @ti.func
+    def _residual(self, dt: ti.f32, density: ti.template(), omega: ti.f32) -> ti.f64:
         """s_i (predicted compression, or compression rate) and this iteration's κ step; returns the
         mean s over the liquid (the density solve: dimensionless; the divergence solve: × dt)."""
         s, g, t = self.ctx.state, self.ctx.grid, self.tables
@@ -159,8 +169,8 @@ class Dfsph(SchemeBase):
             s.dfsph_step[i] = step
         return self.err[None] / ti.max(ti.cast(self.count[None], ti.f64), 1.0)
 
-    @ti.kernel
-    def correct(self, dt: ti.f32, density: ti.template(), scale: ti.f32, warm: ti.template()):
+    @ti.func
+    def _correct(self, dt: ti.f32, density: ti.template(), scale: ti.f32, warm: ti.template()):
         """v_i −= Δt Σ V_j (κ_i + κ_j) ∇W_ij with κ this iteration's step, or (warm) the last substep's
         increments scaled, for particles that the last residual found compressed (step > 0)."""
         s, g, t = self.ctx.state, self.ctx.grid, self.tables
@@ -225,14 +235,12 @@ class Dfsph(SchemeBase):
         omega = min(1.0, dt / self._own_dt) if self._own_dt else 1.0
         err = float(self.residual(dt, density, omega))
         if p.warm_start and self._last_dt is not None:
-            self.correct(dt, density, 1.0 if density else 0.5 / dt, True)
-            err = float(self.residual(dt, density, omega))
+            err = float(self.iterate(dt, density, omega, 1.0 if density else 0.5 / dt, True))
         else:
             self.reset(density)
         it = 0
         while it < p.max_iterations and (err > tol or it < min_iterations):
-            self.correct(dt, density, 1.0, False)
-            err = float(self.residual(dt, density, omega))
+            err = float(self.iterate(dt, density, omega, 1.0, False))
             it += 1
         return it, err
 

@@ -39,6 +39,18 @@ from ..state import LIQUID
 from .base import Term
 from .viscosity import ExplicitViscosity
 
+_SUMS = RZ, PAP, ALPHA, BETA = range(4)  # slots of ImplicitViscosity.sums
+
+
+@ti.func
+def _symmetric_times(b: ti.types.vector(6, ti.f32), v: ti.math.vec3) -> ti.math.vec3:
+    """B v for a symmetric B stored as (xx, yy, zz, xy, xz, yz)."""
+    return ti.math.vec3(
+        b[0] * v[0] + b[3] * v[1] + b[4] * v[2],
+        b[3] * v[0] + b[1] * v[1] + b[5] * v[2],
+        b[4] * v[0] + b[5] * v[1] + b[2] * v[2],
+    )
+
 
 @ti.data_oriented
 class ImplicitViscosity(ExplicitViscosity):
@@ -58,7 +70,10 @@ class ImplicitViscosity(ExplicitViscosity):
         self.z = ti.Vector.field(3, ti.f32, cap)
         self.ap = ti.Vector.field(3, ti.f32, cap)
         self.pre = ti.Matrix.field(3, 3, ti.f32, cap)
-        self.sums = ti.field(ti.f64, 4)
+        # B_ij per pair slot (symmetric: xx yy zz xy xz yz), built by start() and read by every CG
+        # iteration of the solve, which then need not recompute kernel gradients, μ and wall maps
+        self.block = ti.Vector.field(6, ti.f32, ctx.grid.pair_capacity)
+        self.sums = ti.field(ti.f64, len(_SUMS))  # the CG scalars kept on the device between launches
         self.cg_stats = {
             "solves": 0,
             "explicit_steps": 0,
@@ -96,56 +111,60 @@ class ImplicitViscosity(ExplicitViscosity):
         return B, vw, solid
 
     @ti.kernel
-    def start(self, dt: ti.f32, forward: ti.template()) -> ti.f64:
-        """r0 = Δt m_i a_i(v*) and the block-Jacobi preconditioner; returns |m v*|² (CG scale).
-        `forward`: take the explicit step v = v* + Δt a(v*) instead (auto, small Δt)."""
+    def start(self, dt: ti.f32, forward: ti.template()) -> ti.types.vector(3, ti.f64):
+        """r0 = Δt m_i a_i(v*), the block-Jacobi preconditioner P and z0 = P r0, in one pass; returns
+        (|m v*|² (the CG scale), r·r, r·z). `forward`: take the explicit step v = v* + Δt a(v*)
+        instead (auto, small Δt)."""
         s, g = self.ctx.state, self.ctx.grid
-        self.sums[3] = 0.0
+        scale2 = ti.cast(0.0, ti.f64)
+        rr = ti.cast(0.0, ti.f64)
+        rz = ti.cast(0.0, ti.f64)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             res = ti.math.vec3(0.0)
             D = ti.Matrix.identity(ti.f32, 3) * s.mass[i]
+            z = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID:
                 vi = s.velocity[i]
                 for p in range(g.first[i], g.end(i)):
                     j = g.neighbors[p]
                     B, vw, solid = self.pair(i, j)
+                    self.block[p] = ti.Vector([B[0, 0], B[1, 1], B[2, 2], B[0, 1], B[0, 2], B[1, 2]])
                     if solid:
                         res += B @ (vw - vi)
                         D += dt * B
                     else:
                         res -= B @ (vi - s.velocity[j])
                         D += dt * B
-                ti.atomic_add(self.sums[3], ti.cast((s.mass[i] * vi).norm_sqr(), ti.f64))
-            self.r[i] = dt * res
-            self.pre[i] = D.inverse()
+                scale2 += ti.cast((s.mass[i] * vi).norm_sqr(), ti.f64)
+            pre = D.inverse()
+            res *= dt
+            if s.phase[i] == LIQUID:
+                z = pre @ res
+                rr += ti.cast(res.norm_sqr(), ti.f64)
+                rz += ti.cast(res.dot(z), ti.f64)
+            self.r[i] = res
+            self.pre[i] = pre
+            self.z[i] = z
+            self.p[i] = ti.math.vec3(0.0)  # iterate() makes p = z + 0 p on the first iteration
         if ti.static(forward):
             for i in range(s.n_boundary, s.n):
                 if s.phase[i] == LIQUID:
                     s.velocity[i] += self.r[i] / s.mass[i]
-        return self.sums[3]
+        self.sums[RZ] = rz
+        self.sums[BETA] = 0.0
+        return ti.Vector([scale2, rr, rz])
 
     @ti.kernel
-    def precondition(self) -> ti.f64:
-        s = self.ctx.state
-        self.sums[0] = 0.0
-        for i in range(s.n_boundary, s.n):
-            z = ti.math.vec3(0.0)
-            if s.phase[i] == LIQUID:
-                z = self.pre[i] @ self.r[i]
-            self.z[i] = z
-            self.p[i] = ti.math.vec3(0.0)  # apply() makes p = z + 0 p on the first iteration
-            ti.atomic_add(self.sums[0], ti.cast(self.r[i].dot(z), ti.f64))
-        return self.sums[0]
-
-    @ti.kernel
-    def apply(self, dt: ti.f32, beta: ti.f32) -> ti.f64:
-        """p = z + β p (the previous iteration's new direction; β = 0 on the first), then Ap and p·Ap."""
+    def iterate(self, dt: ti.f32) -> ti.types.vector(2, ti.f64):
+        """One PCG iteration in one launch (the scalars stay in `sums` between launches):
+        p = z + β p, Ap and p·Ap, α = r·z / p·Ap, v += α p, r −= α Ap, z = P r, then β = r·z new / old.
+        Returns (r·r, p·Ap); a p·Ap that is not positive leaves v and r as they were (α = 0)."""
         s, g = self.ctx.state, self.ctx.grid
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
-                self.p[i] = self.z[i] + beta * self.p[i]
-        total = ti.cast(0.0, ti.f64)
+                self.p[i] = self.z[i] + ti.cast(self.sums[BETA], ti.f32) * self.p[i]
+        pap = ti.cast(0.0, ti.f64)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             out = ti.math.vec3(0.0)
@@ -154,23 +173,21 @@ class ImplicitViscosity(ExplicitViscosity):
                 out = s.mass[i] * pi
                 for p in range(g.first[i], g.end(i)):
                     j = g.neighbors[p]
-                    B, vw, solid = self.pair(i, j)
-                    if solid:
-                        out += dt * (B @ pi)
-                    else:
-                        out += dt * (B @ (pi - self.p[j]))
+                    d = pi  # a solid neighbour's velocity is known: it is on the right-hand side
+                    if s.phase[j] == LIQUID:
+                        d = pi - self.p[j]
+                    out += dt * _symmetric_times(self.block[p], d)
             self.ap[i] = out
-            total += ti.cast(self.p[i].dot(out), ti.f64)
-        return total
-
-    @ti.kernel
-    def update(self, alpha: ti.f32) -> ti.types.vector(2, ti.f64):
-        """x += α p, r −= α Ap, z = P r; returns (r·z, r·r)."""
-        s = self.ctx.state
+            pap += ti.cast(self.p[i].dot(out), ti.f64)
+        self.sums[PAP] = pap
+        self.sums[ALPHA] = 0.0
+        if pap > 0.0:
+            self.sums[ALPHA] = self.sums[RZ] / pap
         rz = ti.cast(0.0, ti.f64)
         rr = ti.cast(0.0, ti.f64)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
+                alpha = ti.cast(self.sums[ALPHA], ti.f32)
                 s.velocity[i] += alpha * self.p[i]
                 r = self.r[i] - alpha * self.ap[i]
                 self.r[i] = r
@@ -178,16 +195,12 @@ class ImplicitViscosity(ExplicitViscosity):
                 self.z[i] = z
                 rz += ti.cast(r.dot(z), ti.f64)
                 rr += ti.cast(r.norm_sqr(), ti.f64)
-        return ti.Vector([rz, rr])
-
-    @ti.kernel
-    def residual_norm(self) -> ti.f64:
-        s = self.ctx.state
-        self.sums[2] = 0.0
-        for i in range(s.n_boundary, s.n):
-            if s.phase[i] == LIQUID:
-                ti.atomic_add(self.sums[2], ti.cast(self.r[i].norm_sqr(), ti.f64))
-        return self.sums[2]
+        if self.sums[ALPHA] != 0.0:
+            self.sums[BETA] = 0.0
+            if self.sums[RZ] > 0.0:
+                self.sums[BETA] = rz / self.sums[RZ]
+            self.sums[RZ] = rz
+        return ti.Vector([rr, pap])
 
     # ------------------------------------------------------------ the hook
     def explicit_limit(self) -> float:
@@ -199,20 +212,16 @@ class ImplicitViscosity(ExplicitViscosity):
             self.start(dt, True)
             self.cg_stats["explicit_steps"] += 1
             return
-        scale2 = float(self.start(dt, False))
-        rr = float(self.residual_norm())
+        scale2, rr, _ = (float(v) for v in self.start(dt, False))
         # |r| <= tol |m v*|, with a floor for a fluid at rest (1e-9 m/s on the mean particle mass)
         n = max(self.ctx.state.n_dynamic, 1)
         target2 = max(self.tolerance**2 * scale2, n * (1e-9 * self._mean_mass()) ** 2)
-        rz = float(self.precondition())
-        it, beta = 0, 0.0
+        it = 0
         while rr > target2 and it < self.max_iterations:
-            pap = float(self.apply(dt, beta))
+            rr_new, pap = (float(v) for v in self.iterate(dt))
             if pap <= 0 or not math.isfinite(pap):
                 break
-            rz_new, rr = (float(v) for v in self.update(rz / pap))
-            beta = rz_new / rz if rz > 0 else 0.0
-            rz = rz_new
+            rr = rr_new
             it += 1
         st = self.cg_stats
         st["solves"] += 1
