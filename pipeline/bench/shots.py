@@ -49,13 +49,13 @@ class _FrameClock:
                 self.after_first = copy.deepcopy(self.launches)
 
     def launch_figures(self) -> dict:
-        """Launches and host syncs per substep after the first frame (set-up and compiles apart)."""
+        """Launches, host syncs and kernel time per substep after the first frame (set-up and
+        compiles apart)."""
         if self.launches is None or self.after_first is None or len(self.details) < 2:
             return {}
         steps = sum(_substeps(d) for d in self.details[1:])
-        later = LaunchCounts(
-            self.launches.launches - self.after_first.launches, self.launches.syncs - self.after_first.syncs
-        )
+        now, first = self.launches, self.after_first
+        later = LaunchCounts(now.launches - first.launches, now.syncs - first.syncs, now.seconds - first.seconds)
         return later.per(steps)
 
     def start(self, stage: str) -> None:
@@ -96,7 +96,7 @@ def measure_one(shot_path: Path, out: Path, arch: str, frames: int | None, overr
         "simulate_s_per_frame": _mean(sim[1:]) if len(sim) > 1 else (sim[0] if sim else None),
         "render_first_s": render[0] if render else None,
         "render_s_per_frame": _mean(render[1:]) if len(render) > 1 else (render[0] if render else None),
-        "particle_steps_per_s": stats["simulate"]["particles"] * steps / max(sum(sim), 1e-9),
+        "particle_steps_per_s": _particle_steps_per_s(stats["simulate"]["particles"], clock.details, sim),
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "resolution": list(shot.spec.render.resolution),
         **clock.launch_figures(),
@@ -105,6 +105,13 @@ def measure_one(shot_path: Path, out: Path, arch: str, frames: int | None, overr
 
 def _mean(xs: list[float]) -> float:
     return sum(xs) / len(xs)
+
+
+def _particle_steps_per_s(particles: int, details: list[str], frame_s: list[float]) -> float:
+    """Dynamic particles × substeps over wall seconds, after the first frame (which compiles), as
+    the seconds per frame; a one-frame run counts its only frame."""
+    later = slice(1, None) if len(frame_s) > 1 else slice(None)
+    return particles * sum(_substeps(d) for d in details[later]) / max(sum(frame_s[later]), 1e-9)
 
 
 def _substeps(detail: str) -> int:
@@ -161,6 +168,10 @@ def _print(rows: list[dict]) -> None:
             f"{r['particle_steps_per_s'] / 1e6:>8.2f}{r['peak_memory_mb']:>9.0f}"
             f"{r.get('launches_per_substep', float('nan')):>10.1f}{r.get('host_syncs_per_substep', float('nan')):>8.1f}  {bound}"
         )
+    for r in rows:  # where a substep's time goes: kernel wall time (dispatch, thread wake and work)
+        if "top_kernel_ms" in r:
+            top = ", ".join(f"{k} {v:.2f}" for k, v in list(r["top_kernel_ms"].items())[:5])
+            print(f"  {r['run']}: kernels {r['kernel_ms_per_substep']:.2f} ms per substep; most: {top}")
     t = SEED_TABLE_2
     print(
         f"{'seed Table 2 (2007 CPU)':<24}{t['particles']:>10}{'':>10}{'':>9}{1 / t['cpu_frames_per_s']:>9.2f}"

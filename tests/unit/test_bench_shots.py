@@ -32,6 +32,7 @@ def test_bench_shots_runs_each_shot_and_writes_its_row(tmp_path, capsys):
     assert row["launches_per_substep"] >= 3 and row["host_syncs_per_substep"] >= 1
     assert sum(row["top_launches"].values()) <= row["launches_per_substep"] + 1e-9
     assert sum(row["host_syncs_by_kind"].values()) > 0
+    assert 0 < sum(row["top_kernel_ms"].values()) <= row["kernel_ms_per_substep"] + 1e-9
     assert (tmp_path / "bench" / "shots" / "shots.png").stat().st_size > 0
     out = capsys.readouterr().out
     assert "tiny_drop" in out and "seed Table 2" in out
