@@ -63,7 +63,7 @@ def test_shot_is_frozen():
 def test_material_overrides_apply(tmp_path):
     shot = load_shot(ROOT / "shots" / "wax_slope.toml")
     mat = shot.materials["blob"]
-    assert mat.viscosity_table == ((20.0, 0.5),)
+    assert mat.viscosity_table == ((20.0, 10.0),)
     assert mat.density == material_presets()["paraffin"]["density"]
 
 

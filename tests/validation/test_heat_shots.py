@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.shot import load_shot
+from pipeline.shot.overrides import parse_override
 
 SHOTS = Path(__file__).resolve().parents[2] / "shots"
 
@@ -14,7 +15,8 @@ def test_wax_block_melts_from_the_lit_side_and_runs_down():
     from solver.simulate import Simulation
 
     runtime.init("cpu")
-    sim = Simulation(load_shot(SHOTS / "wax_block_lamp.toml"), "cpu")
+    # the preview profile: the final one (32k particles) is the hero shot, not a test
+    sim = Simulation(load_shot(SHOTS / "wax_block_lamp.toml", [parse_override("shot.profile=preview")]), "cpu")
     s = sim.state
     x0 = dict(zip(s.id.to_numpy()[: s.n].tolist(), s.position.to_numpy()[: s.n]))
     fps = sim.shot.spec.shot.fps
