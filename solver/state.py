@@ -178,18 +178,18 @@ class ParticleState:
 
     def apply_order(self, fields: list, order, first: int, end: int) -> None:
         """f[k] = f[order[k]] for k in [first, end) and every field (reordering, compaction): one
-        kernel for all of them, each field through the scratch field of its type."""
-        scratch = []
-        for f in fields:
-            key = (f.dtype, getattr(f, "n", 0), f.shape)
-            if key not in self._scratch:  # one scratch field per field type, reused
-                self._scratch[key] = (
-                    ti.Vector.field(f.n, f.dtype, shape=f.shape)
-                    if hasattr(f, "n")
-                    else ti.field(f.dtype, shape=f.shape)
-                )
-            scratch.append(self._scratch[key])
-        _permute(tuple(fields), tuple(scratch), order, first, end)
+        kernel of two loops for all of them, each field through a scratch field of its own (a few
+        bytes per particle; a scratch shared per type would serialise the fields into two loops
+        each, whose thread wakes dominate a small shot's reorder)."""
+        missing = [f for f in fields if _scratch_key(f) not in self._scratch]
+        if missing:  # one SNode tree for all of them, not one each
+            fb = ti.FieldsBuilder()
+            for f in missing:
+                x = _like(f)
+                fb.dense(ti.i, f.shape).place(x)
+                self._scratch[_scratch_key(f)] = x
+            fb.finalize()
+        _permute(tuple(fields), tuple(self._scratch[_scratch_key(f)] for f in fields), order, first, end)
 
     def _carried(self) -> list[str]:
         return [*CORE_FIELDS, *SOLVER_FIELDS, *self.cached]
@@ -244,12 +244,25 @@ def _keep_order(keep: ti.template(), order: ti.template(), kept: ti.template(), 
         kept[None] = k
 
 
+def _like(f):
+    """An unplaced field of f's element type."""
+    if getattr(f, "m", 1) > 1:
+        return ti.Matrix.field(f.n, f.m, f.dtype)
+    return ti.Vector.field(f.n, f.dtype) if hasattr(f, "n") else ti.field(f.dtype)
+
+
+def _scratch_key(f) -> tuple:
+    # the field itself and its type: an id reused by a later field of another shape is no match
+    return (id(f), f.dtype, getattr(f, "n", 0), getattr(f, "m", 0), f.shape)
+
+
 @ti.kernel
 def _permute(fields: ti.template(), scratch: ti.template(), order: ti.template(), first: ti.i32, end: ti.i32):
-    # each top-level loop is its own parallel task, run in order: a field is read whole before it
-    # is written, and its scratch is free again for the next field of the type
-    for f in ti.static(range(len(fields))):
-        for k in range(first, end):
+    # the two top-level loops are two parallel tasks, run in order: every field is read whole
+    # into its scratch before any is written back
+    for k in range(first, end):
+        for f in ti.static(range(len(fields))):
             scratch[f][k] = fields[f][order[k]]
-        for k in range(first, end):
+    for k in range(first, end):
+        for f in ti.static(range(len(fields))):
             fields[f][k] = scratch[f][k]
