@@ -49,6 +49,7 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     from .schemes.registry import SCHEMES
     from .state import ParticleState
     from .terms.registry import selected_classes
+    from .wall_map import BoxWallMap, closed_faces
 
     arch = runtime.init(arch)
     spec = shot.spec
@@ -94,15 +95,23 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
         kernel_values=Role.READS_KERNEL_VALUES in roles,
     )
     mixed = Role.CHANGES_H in roles
+    kernels = KernelSet(sol.kernel, mixed=mixed)
+    walls = None
+    faces = closed_faces(spec.domain.open_top, spec.domain.periodic)
+    if spec.domain.walls == "map" and faces:
+        walls = BoxWallMap(
+            kernels, dmin, dmax, spec.domain.open_top, spec.domain.periodic, state.capacity, sol.support_factor
+        )
     ctx = Context(
         state=state,
         grid=grid,
-        kernels=KernelSet(sol.kernel, mixed=mixed),
+        kernels=kernels,
         shot=shot,
         layout=layout,
         selected=tuple(name for name, _ in selected),
         services_allowed=tuple(services),
         mixed_sizes=mixed,
+        walls=walls,
     )
     terms = [cls(getattr(spec.terms, name), ctx) for name, cls in selected]
     for svc in services:  # a service no term touched yet (the scheme's) is built now, in declared order

@@ -32,4 +32,6 @@ def contact(ctx: ti.template(), i: ti.i32, x: ti.math.vec3, v: ti.math.vec3, bou
                 vn = (v - s.velocity[best]).dot(nrm)
                 if vn < 0.0:
                     v -= vn * nrm
+    if ti.static(ctx.has_wall_map):
+        x, v = ctx.walls.push_out(x, v)
     return x, v

@@ -20,6 +20,11 @@ class Context:
     mixed_sizes: bool = False  # particles of several kernel sizes (a part changes h: splitting)
     spacing_scale: float = 1.0  # the finest particle's spacing over the layout's (splitting sets it)
     scheme: object = None  # the pressure scheme, set once it is built (parts that read its pressure)
+    walls: object = None  # the domain walls as a map (solver/wall_map.py) with `[domain] walls = "map"`
+
+    @property
+    def has_wall_map(self) -> bool:
+        return self.walls is not None  # a Python bool for ti.static (Taichi scope has no `is not`)
 
     @property
     def solver(self):

@@ -25,9 +25,13 @@ log = logging.getLogger("tallow")
 _state: dict = {}
 
 
+def cache_root() -> Path:
+    """$TALLOW_CACHE_DIR, default ~/.cache/tallow: the compiled kernels and the wall-map tables."""
+    return Path(os.environ.get("TALLOW_CACHE_DIR", Path.home() / ".cache" / "tallow"))
+
+
 def cache_dir() -> Path:
-    root = Path(os.environ.get("TALLOW_CACHE_DIR", Path.home() / ".cache" / "tallow"))
-    return root / "taichi"
+    return cache_root() / "taichi"
 
 
 @contextlib.contextmanager

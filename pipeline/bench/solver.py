@@ -25,6 +25,8 @@ SIZES = {
     "101k": ("dambreak_101k.toml", 0.25),
     "28k-dfsph": ("dambreak_28k_dfsph.toml", 1.0),
     "101k-dfsph": ("dambreak_101k_dfsph.toml", 0.25),
+    "28k-dfsph-map": ("dambreak_28k_dfsph_map.toml", 1.0),  # the tank's walls as a map, no wall particles
+    "101k-dfsph-map": ("dambreak_101k_dfsph_map.toml", 0.25),
 }
 
 

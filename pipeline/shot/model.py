@@ -155,7 +155,9 @@ class ColliderSpec(Spec):
 class DomainSpec(Spec):
     min: Vec3
     max: Vec3
-    walls: Literal["particles", "none"] = "particles"  # boundary particles on the domain faces
+    # the domain faces: boundary particles, a closed-form map of the box (no particles: free-slip,
+    # insulated walls that give pressure and contact, solver/wall_map.py) or none
+    walls: Literal["particles", "map", "none"] = "particles"
     open_top: bool = True
     periodic: tuple[bool, bool, bool] = (False, False, False)  # periodic axes have no walls
     # a dynamic particle that leaves the domain (past the neighbour grid's margin of two kernel

@@ -22,8 +22,9 @@ HYDROSTATIC_XSPH = 0.5
 DAMBREAK_XSPH = 0.05
 
 
-def hydrostatic_shot(spacing: float, name: str = "hydrostatic", solver: str = "") -> str:
-    """A 0.2 x 0.4 x 0.2 m water column in a 0.6 m tank; `solver` is an extra TOML block."""
+def hydrostatic_shot(spacing: float, name: str = "hydrostatic", solver: str = "", walls: str = "particles") -> str:
+    """A 0.2 x 0.4 x 0.2 m water column in a 0.6 m tank; `solver` is an extra TOML block, `walls`
+    the tank's (boundary particles or the map)."""
     return f"""
 [shot]
 name = "{name}"
@@ -31,6 +32,7 @@ frames = [1, 100]
 [domain]
 min = [-0.1, 0.0, -0.1]
 max = [0.1, 0.6, 0.1]
+walls = "{walls}"
 [[objects]]
 name = "water"
 material = "water"
@@ -44,11 +46,11 @@ epsilon = {HYDROSTATIC_XSPH}
 """
 
 
-def hydrostatic(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
+def hydrostatic(quick: bool, arch: str, spacing: float | None = None, walls: str = "particles") -> CaseResult:
     """Column of water at rest: mean compression |ρ/ρ0 − 1|⁺ after settling ≤ 1 %, nothing leaks."""
     s = spacing or (0.025 if quick else 0.0125)
     t_end = 0.8 if quick else 1.5
-    text = hydrostatic_shot(s)
+    text = hydrostatic_shot(s, walls=walls)
     t0 = time.perf_counter()
     sim = _simulation(text, arch)
     comp, leaks, samples = [], 0, 0
@@ -77,7 +79,7 @@ def hydrostatic(quick: bool, arch: str, spacing: float | None = None) -> CaseRes
     p_err = float(np.linalg.norm(p - ref) / np.linalg.norm(ref))
     err = float(np.mean(comp))
     return CaseResult(
-        "hydrostatic",
+        "hydrostatic_map" if walls == "map" else "hydrostatic",
         "mean compression after settling",
         err,
         HYDROSTATIC_TOLERANCE,
@@ -215,6 +217,7 @@ def dambreak_shot(
     tank_end: float = 0.8,
     scheme: str = "wcsph",
     dfsph_cfl: float | None = None,
+    walls: str = "particles",
 ) -> str:
     step = f"[solver.dfsph]\ncfl = {dfsph_cfl}\n" if dfsph_cfl is not None else ""
     return f"""
@@ -225,6 +228,7 @@ fps = 24
 [domain]
 min = [-0.8, 0.0, -0.4]
 max = [{tank_end}, 2.0, 0.4]
+walls = "{walls}"
 [[objects]]
 name = "water"
 material = "water"
@@ -258,7 +262,12 @@ def martin_moyce_error(ts: list[float], zs: list[float]) -> tuple[float, dict]:
 
 
 def dambreak(
-    quick: bool, arch: str, spacing: float | None = None, scheme: str = "wcsph", dfsph_cfl: float | None = None
+    quick: bool,
+    arch: str,
+    spacing: float | None = None,
+    scheme: str = "wcsph",
+    dfsph_cfl: float | None = None,
+    walls: str = "particles",
 ) -> CaseResult:
     """Front position z/a against Martin & Moyce 1952 for T = t √(2g/a) ≤ 3: max relative error ≤ 5 %.
 
@@ -267,21 +276,34 @@ def dambreak(
     a = DAMBREAK_A
     s = spacing or (0.04 if quick else 0.024)
     t0 = time.perf_counter()
-    sim = _simulation(dambreak_shot(s, 13, tank_end=2.0, scheme=scheme, dfsph_cfl=dfsph_cfl), arch)
+    sim = _simulation(dambreak_shot(s, 13, tank_end=2.0, scheme=scheme, dfsph_cfl=dfsph_cfl, walls=walls), arch)
     ts, zs = [0.0], [1.0]
     for k, t in enumerate(dambreak_samples(), start=1):
         sim.advance_to(t, 1000 + k)
         x = _liquid(sim)["position"][:, 0]
         ts.append(t * math.sqrt(2 * G / a))
         zs.append(float((x.max() + s / 2 + 0.8) / a))
-    return dambreak_result(ts, zs, sim.state.n_dynamic, time.perf_counter() - t0, {"spacing": s})
+    name = "dambreak_map" if walls == "map" else "dambreak"
+    return dambreak_result(ts, zs, sim.state.n_dynamic, time.perf_counter() - t0, {"spacing": s}, name)
 
 
-def dambreak_result(ts: list[float], zs: list[float], particles: int, seconds: float, details: dict) -> CaseResult:
+def hydrostatic_map(quick: bool, arch: str) -> CaseResult:
+    """The water column at rest in a tank whose walls are a map (no wall particles): mean compression ≤ 1 %, nothing leaks."""
+    return hydrostatic(quick, arch, walls="map")
+
+
+def dambreak_map(quick: bool, arch: str) -> CaseResult:
+    """The dam break in a tank whose walls are a map (no wall particles): front against Martin & Moyce within 5 %."""
+    return dambreak(quick, arch, walls="map")
+
+
+def dambreak_result(
+    ts: list[float], zs: list[float], particles: int, seconds: float, details: dict, name: str = "dambreak"
+) -> CaseResult:
     """The dam-break case's result for a front history Z(T), tallow's or the peer's."""
     err, rel = martin_moyce_error(ts, zs)
     return CaseResult(
-        "dambreak",
+        name,
         "max |Z − Z_MM| / Z_MM for T ≤ 3",
         err,
         DAMBREAK_TOLERANCE,

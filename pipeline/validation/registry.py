@@ -37,6 +37,10 @@ CASES: dict[str, Case] = {
     "poiseuille": Case(flow.poiseuille, quick=True),
     "dambreak": Case(flow.dambreak, quick=True),
     "stickiness": Case(flow.stickiness, quick=True),
+    # the tank's walls as a map instead of particles (solver/wall_map.py)
+    "hydrostatic_map": Case(flow.hydrostatic_map, quick=True),
+    "dambreak_map": Case(flow.dambreak_map, quick=True),
+    "hydrostatic_dfsph_map": Case(stability.hydrostatic_dfsph_map, quick=True),
     # walls and rotation
     "film_flow": Case(walls.film_flow, quick=True),
     "spinning_blob": Case(walls.spinning_blob, quick=True),

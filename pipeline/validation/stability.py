@@ -26,7 +26,7 @@ def _fresh_density(sim) -> np.ndarray:
 DFSPH_HYDROSTATIC_TOLERANCE = 0.001  # mean compression after settling
 
 
-def hydrostatic_dfsph(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
+def hydrostatic_dfsph(quick: bool, arch: str, spacing: float | None = None, walls: str = "particles") -> CaseResult:
     """DFSPH water column at rest: mean compression |ρ/ρ0 − 1|⁺ after settling ≤ 0.1 %, nothing leaks."""
     s = spacing or (0.025 if quick else 0.0125)
     t_end = 0.8 if quick else 1.5
@@ -38,6 +38,7 @@ scheme = "dfsph"
 kernel = "cubic"
 [solver.dfsph]
 max_density_error = 0.0005""",
+        walls=walls,
     )
     t0 = time.perf_counter()
     sim = _simulation(text, arch)
@@ -66,7 +67,7 @@ max_density_error = 0.0005""",
     sch = sim.scheme
     steps = max(sch.totals["substeps"], 1)
     return CaseResult(
-        "hydrostatic_dfsph",
+        "hydrostatic_dfsph_map" if walls == "map" else "hydrostatic_dfsph",
         "mean compression after settling (DFSPH)",
         err,
         DFSPH_HYDROSTATIC_TOLERANCE,
@@ -83,6 +84,11 @@ max_density_error = 0.0005""",
             "spacing": s,
         },
     )
+
+
+def hydrostatic_dfsph_map(quick: bool, arch: str) -> CaseResult:
+    """The DFSPH water column at rest in a tank whose walls are a map: mean compression ≤ 0.1 %, nothing leaks."""
+    return hydrostatic_dfsph(quick, arch, walls="map")
 
 
 # ---------------------------------------------------------------- implicit Poiseuille

@@ -68,6 +68,10 @@ class DensitySum:
             rho = acc
             for t in ti.static(self.density_terms):
                 rho += t.density_extra(i, acc)
+            if ti.static(self.ctx.has_wall_map):  # the walls' share ρ0 ∫_B W, and ∫_B ∇W for the pressure
+                phi, grad = self.ctx.walls.sample(s.position[i], s.h[i])
+                rho += self.tables.rest_density[s.object[i]] * phi
+                self.ctx.walls.grad[i] = grad
             s.density[i] = rho
 
 

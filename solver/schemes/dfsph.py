@@ -156,6 +156,8 @@ class Dfsph(SchemeBase):
                 vi = s.velocity[i]
                 for p in range(g.first[i], g.end(i)):
                     div += (vi - s.velocity[g.neighbors[p]]).dot(self.volume_grad[p])
+                if ti.static(self.ctx.has_wall_map):  # static map walls: v_b = 0
+                    div += vi.dot(self.ctx.walls.grad[i])
                 if ti.static(density):
                     res = ti.max(omega * (s.density[i] / t.rest_density[s.object[i]] - 1.0) + dt * div, 0.0)
                     step = res * s.dfsph_alpha[i] / (dt * dt)
@@ -181,6 +183,8 @@ class Dfsph(SchemeBase):
                 dv = ti.math.vec3(0.0)
                 for p in range(g.first[i], g.end(i)):  # a solid j has κ_j = 0 (zero step, see residual)
                     dv += (ki + self.kval(g.neighbors[p], density, warm) * scale) * self.volume_grad[p]
+                if ti.static(self.ctx.has_wall_map):  # map walls take κ_i once, as solid particles
+                    dv += ki * self.ctx.walls.grad[i]
                 s.dfsph_dv[i] = -dt * dv
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
@@ -367,7 +371,10 @@ class DensityAndFactor:
         self.density_sum.end(i, count, acc[0])
         if s.phase[i] == LIQUID:
             ti.atomic_add(self.scheme.count[None], 1)
-            denom = acc[1] * acc[1] + acc[2] * acc[2] + acc[3] * acc[3] + acc[4]
+            gv = ti.math.vec3(acc[1], acc[2], acc[3])
+            if ti.static(self.scheme.ctx.has_wall_map):  # the map walls' Σ_b V_b ∇W_ib (density pass)
+                gv += self.scheme.ctx.walls.grad[i]
+            denom = gv.norm_sqr() + acc[4]
             a = 0.0
             if denom > 1e-9:
                 a = 1.0 / denom

@@ -96,6 +96,14 @@ class Wcsph(SchemeBase):
                 pj, rhoj = pi, rhoi
         return -(1.0 / rhoi) * (mj / rhoj) * (pi + pj) * grad
 
+    @ti.func
+    def wall_pressure(self, i: ti.i32) -> ti.math.vec3:
+        """The map walls' pressure-mirroring force: Σ_b −(m_b/ρ_i²) 2 p_i ∇W_ib with the wall's mass
+        density ρ0 (m_b = ρ0 V_b): −2 ρ0 p_i / ρ_i² ∫_B ∇W (the density pass left ∫_B ∇W per particle)."""
+        s = self.ctx.state
+        rho = s.density[i]
+        return -2.0 * self.tables.rest_density[s.object[i]] * s.pressure[i] / (rho * rho) * self.ctx.walls.grad[i]
+
     @ti.kernel
     def accelerations(self):
         s, g = self.ctx.state, self.ctx.grid
@@ -112,6 +120,8 @@ class Wcsph(SchemeBase):
                     a += self.pressure_pair(i, j, rij, r, grad)
                     for t in ti.static(self.force_terms):
                         a += t.accel_pair(i, j, rij, r, grad)
+                if ti.static(self.ctx.has_wall_map):
+                    a += self.wall_pressure(i)
             s.accel[i] = a
 
     def prime(self) -> None:

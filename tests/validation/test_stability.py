@@ -24,8 +24,9 @@ def test_cases_registered():
         assert name in CASES
 
 
-def test_hydrostatic_dfsph(cpu):
-    r = CASES["hydrostatic_dfsph"](True, cpu)
+@pytest.mark.parametrize("case", ["hydrostatic_dfsph", "hydrostatic_dfsph_map"])
+def test_hydrostatic_dfsph(cpu, case):
+    r = CASES[case](True, cpu)
     assert r.details["leaked_particles"] == 0
     assert r.error <= 0.001, r.details  # docs/validation.md: incompressible schemes about 0.1 %
     assert r.passed

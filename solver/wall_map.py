@@ -1,0 +1,231 @@
+"""Domain walls without particles: the walls' share of the SPH sums in closed form.
+
+For a particle at x, the walls contribute to its density and to Σ_j V_j ∇W_ij
+
+    Φ(x) = ∫_B W(x − y) dy,        G(x) = ∫_B ∇_x W(x − y) dy,
+
+B the wall region: everything beyond the domain box's closed faces (a density map, Koschier &
+Bender 2017, with G the pressure kernel's integral, so the mcg03 family's spiky gradient is
+integrated as it is summed). B is a union of half-spaces H_f, one per closed face, and two
+opposite half-spaces of a box never meet, so by inclusion–exclusion
+
+    Φ = Σ_faces P1(a_f) − Σ_edges P2(a_f, a_g) + Σ_corners P3(a_f, a_g, a_k)
+
+with a_f = the distance from x to face f over h (negative beyond the face) and P1, P2, P3 the
+kernel's integral over a half-space, a quarter-space and an octant at those distances; G alike
+with the vector integrals. This is exact for the box at any size and position (an edge or a
+corner too), needs no grid over the walls and no memory per wall area. The tables depend on the
+kernel family alone (h scales out: Φ is dimensionless, G ∝ 1/h), from a midpoint quadrature of
+LATTICE³ cells over the support's cube and suffix sums; they are cached under
+$TALLOW_CACHE_DIR/wall_maps by family, lattice and version. Colliders are still particles (curved
+and mesh shapes need a sampled map). The surface sits `surface_offset` beyond the face.
+
+The walls are static and insulated: they give pressure (both schemes) and contact, no viscous
+drag and no heat (the viscosity terms and XSPH see no wall neighbour: free-slip walls).
+"""
+
+import os
+import tempfile
+
+import numpy as np
+import taichi as ti
+
+from . import runtime
+
+LATTICE = 128  # quadrature cells per axis over [−h, h]³ (h/64 each)
+OCTANT_STRIDE = 2  # the octant table keeps every 2nd lattice plane: 65³ entries (h/32 apart)
+TABLE_VERSION = 1  # raise when the quadrature changes: cached tables of another version are rebuilt
+
+
+def closed_faces(open_top: bool, periodic) -> list[tuple[int, int]]:
+    """(axis, side) of every wall face: side −1 the min face, +1 the max face; an open top has no
+    +y face, a periodic axis no face."""
+    faces = []
+    for axis in range(3):
+        if periodic[axis]:
+            continue
+        for side in (-1, 1):
+            if not (open_top and axis == 1 and side == 1):
+                faces.append((axis, side))
+    return faces
+
+
+@ti.kernel
+def _samples(kernels: ti.template(), out: ti.types.ndarray(dtype=ti.math.vec4, ndim=3), n: ti.i32):
+    # W(|y|) and ∇_x W(x − y) at x = 0, support 1, times the cell volume, at each cell's centre
+    cell = 2.0 / n
+    for i, j, k in ti.ndrange(n, n, n):
+        y = (ti.math.vec3(i, j, k) + 0.5) * cell - 1.0
+        r = y.norm()
+        g = kernels.grad(-y, r, 1.0)
+        out[i, j, k] = ti.math.vec4(kernels.w(r, 1.0), g[0], g[1], g[2]) * cell**3
+
+
+def build_tables(kernels, n: int = LATTICE) -> dict[str, np.ndarray]:
+    """S[i, j, k] = ∫ (W, ∇W) over {y_x > u_i, y_y > u_j, y_z > u_k}, u_i = −1 + 2 i / n, as suffix
+    sums of the cell samples; the half-space, quarter-space and octant tables are its faces."""
+    cells = np.zeros((n, n, n, 4), np.float32)
+    _samples(kernels, cells, n)
+    s = cells.astype(np.float64)
+    for axis in range(3):
+        s = np.flip(np.cumsum(np.flip(s, axis), axis), axis)
+    s = np.pad(s, ((0, 1), (0, 1), (0, 1), (0, 0)))  # index n: nothing beyond
+    return {
+        "half": s[0, 0][:, [0, 3]].astype(np.float32),  # beyond z: Φ, G_z
+        "quarter": s[:, 0][:, :, [0, 1, 3]].astype(np.float32),  # beyond x and z: Φ, G_x, G_z
+        "octant": s[::OCTANT_STRIDE, ::OCTANT_STRIDE, ::OCTANT_STRIDE].astype(np.float32),  # Φ, G
+    }
+
+
+def cached_tables(kernels) -> dict[str, np.ndarray]:
+    """The tables of this kernel family, from the disk cache or built and written there atomically."""
+    folder = runtime.cache_root() / "wall_maps"
+    path = folder / f"box-{kernels.family}-n{LATTICE}-s{OCTANT_STRIDE}-v{TABLE_VERSION}.npz"
+    if path.is_file():
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                tables = {k: z[k] for k in ("half", "quarter", "octant")}
+            if tables["half"].shape == (LATTICE + 1, 2):
+                return tables
+        except (OSError, ValueError, KeyError):
+            pass  # a damaged cache file is rebuilt
+    tables = build_tables(kernels)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **tables)
+        os.replace(tmp, path)
+    except OSError:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return tables
+
+
+@ti.kernel
+def _lattice_beyond(kernels: ti.template(), support: ti.f32, reach: ti.i32) -> ti.f32:
+    # Σ W s³ over the lattice points of spacing s = 1 one layer and more beyond a face at z = −½
+    total = 0.0
+    for i, j, k in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, 0)):
+        total += kernels.w(ti.math.vec3(i, j, k).norm(), support)
+    return total
+
+
+def surface_offset(kernels, tables: dict, support_factor: float) -> float:
+    """How far (over h) the map's wall surface lies beyond the domain face, so that a lattice of
+    the fluid's spacing seeded half a spacing from the face is at rest density in its first layer:
+    the continuous integral there exceeds the lattice's own sum over the wall side (by ~5 % of ρ0
+    for the cubic kernel at h = 2 s), which a first DFSPH step turned into a jet off every wall."""
+    missing = float(_lattice_beyond(kernels, support_factor, int(np.ceil(support_factor))))
+    u = np.linspace(-1.0, 1.0, tables["half"].shape[0])
+    at = float(np.interp(missing, tables["half"][::-1, 0], u[::-1]))  # Φ(u) falls with u
+    return at - 0.5 / support_factor
+
+
+@ti.data_oriented
+class BoxWallMap:
+    """The domain box's walls as a map: `sample(x, h)` gives (Φ, G) at a particle, `push_out`
+    the contact, `grad` holds G per particle from the density pass (what the pressure solve reads)."""
+
+    def __init__(self, kernels, lo, hi, open_top: bool, periodic, capacity: int, support_factor: float):
+        self.kernels = kernels
+        faces = closed_faces(open_top, periodic)
+        self.faces = tuple((axis, side, float(hi[axis] if side > 0 else lo[axis])) for axis, side in faces)
+        # (face index, axis, side) of every edge's two and every corner's three faces
+        idx = [(f, axis, side) for f, (axis, side, _) in enumerate(self.faces)]
+        self.edges = tuple((p, q) for p in idx for q in idx if p[0] < q[0] and p[1] != q[1])
+        self.corners = tuple(
+            (p, q, r) for p in idx for q in idx for r in idx if p[0] < q[0] < r[0] and len({p[1], q[1], r[1]}) == 3
+        )
+        tables = cached_tables(kernels)
+        self.offset = surface_offset(kernels, tables, support_factor)
+        self.half = ti.Vector.field(2, ti.f32, tables["half"].shape[0])
+        self.quarter = ti.Vector.field(3, ti.f32, tables["quarter"].shape[:2])
+        self.octant = ti.Vector.field(4, ti.f32, tables["octant"].shape[:3])
+        self.half.from_numpy(tables["half"])
+        self.quarter.from_numpy(tables["quarter"])
+        self.octant.from_numpy(tables["octant"])
+        self.grad = ti.Vector.field(3, ti.f32, capacity)
+
+    # ------------------------------------------------------------ table lookups (u: distance / h)
+    @ti.func
+    def _cell(self, u: ti.f32, n: ti.template()) -> ti.math.vec2:
+        """(index, fraction) of u ∈ [−1, 1] on a table of n intervals; clamped beyond."""
+        t = ti.math.clamp((u + 1.0) * 0.5 * n, 0.0, float(n))
+        i = ti.min(ti.cast(t, ti.i32), n - 1)
+        return ti.math.vec2(i, t - i)
+
+    @ti.func
+    def _half(self, u: ti.f32) -> ti.math.vec2:
+        c = self._cell(u, LATTICE)
+        i = ti.cast(c[0], ti.i32)
+        return self.half[i] * (1.0 - c[1]) + self.half[i + 1] * c[1]
+
+    @ti.func
+    def _quarter(self, u: ti.f32, v: ti.f32) -> ti.math.vec3:
+        a, b = self._cell(u, LATTICE), self._cell(v, LATTICE)
+        i, j = ti.cast(a[0], ti.i32), ti.cast(b[0], ti.i32)
+        lo = self.quarter[i, j] * (1.0 - b[1]) + self.quarter[i, j + 1] * b[1]
+        hi = self.quarter[i + 1, j] * (1.0 - b[1]) + self.quarter[i + 1, j + 1] * b[1]
+        return lo * (1.0 - a[1]) + hi * a[1]
+
+    @ti.func
+    def _octant(self, u: ti.math.vec3) -> ti.math.vec4:
+        n = ti.static(LATTICE // OCTANT_STRIDE)
+        c0, c1, c2 = self._cell(u[0], n), self._cell(u[1], n), self._cell(u[2], n)
+        i, j, k = ti.cast(c0[0], ti.i32), ti.cast(c1[0], ti.i32), ti.cast(c2[0], ti.i32)
+        out = ti.math.vec4(0.0)
+        for d0 in ti.static(range(2)):
+            for d1 in ti.static(range(2)):
+                for d2 in ti.static(range(2)):
+                    w0 = d0 * c0[1] + (1 - d0) * (1.0 - c0[1])  # d: 0 or 1, fixed at compile time
+                    w1 = d1 * c1[1] + (1 - d1) * (1.0 - c1[1])
+                    w2 = d2 * c2[1] + (1 - d2) * (1.0 - c2[1])
+                    out += w0 * w1 * w2 * self.octant[i + d0, j + d1, k + d2]
+        return out
+
+    # ------------------------------------------------------------ the map
+    @ti.func
+    def sample(self, x: ti.math.vec3, h: ti.f32):
+        """(Φ, G) at x for kernel support h: the walls' ∫ W and ∫ ∇W (G points into the walls)."""
+        u = ti.Vector([0.0] * ti.static(len(self.faces)))
+        for f in ti.static(range(len(self.faces))):
+            d = ti.static(self.faces[f][1]) * (ti.static(self.faces[f][2]) - x[ti.static(self.faces[f][0])])
+            u[f] = d / h + self.offset
+        phi = 0.0
+        grad = ti.math.vec3(0.0)
+        for f in ti.static(range(len(self.faces))):
+            if u[f] < 1.0:
+                t = self._half(u[f])
+                phi += t[0]
+                grad[ti.static(self.faces[f][0])] += ti.static(self.faces[f][1]) * t[1]
+        for e in ti.static(self.edges):
+            if u[e[0][0]] < 1.0 and u[e[1][0]] < 1.0:
+                t = self._quarter(u[e[0][0]], u[e[1][0]])
+                phi -= t[0]
+                grad[e[0][1]] -= e[0][2] * t[1]
+                grad[e[1][1]] -= e[1][2] * t[2]
+        for c in ti.static(self.corners):
+            if u[c[0][0]] < 1.0 and u[c[1][0]] < 1.0 and u[c[2][0]] < 1.0:
+                uv = ti.math.vec3(0.0)  # the octant table's axes are x, y, z: each face to its axis
+                for m in ti.static(range(3)):
+                    uv[c[m][1]] = u[c[m][0]]
+                t = self._octant(uv)
+                phi += t[0]
+                for m in ti.static(range(3)):
+                    grad[c[m][1]] += c[m][2] * t[1 + c[m][1]]
+        return phi, grad / h
+
+    @ti.func
+    def push_out(self, x: ti.math.vec3, v: ti.math.vec3):
+        """Contact: the centre stays inside every closed face and loses its velocity into it. The
+        map's pressure holds the fluid off the face; a larger gap (a particle radius, as for wall
+        particles) pinned the first layer where the column's weight compresses it (0.19 % mean
+        compression in the DFSPH column against 0.05 % with the centre free up to the face)."""
+        for f in ti.static(self.faces):
+            a = f[1] * (f[2] - x[f[0]])
+            if a < 0.0:
+                x[f[0]] += f[1] * a
+                if f[1] * v[f[0]] > 0.0:
+                    v[f[0]] = 0.0
+        return x, v
