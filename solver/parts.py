@@ -20,6 +20,8 @@ that is not there compiles nothing):
     density_extra(i, rho) -> f32              ti.func, added to ρ_i of a liquid particle
     after_density()                           python, density known (solid density, μ)
     accel_pair(i, j, rij, r, grad) -> vec3    ti.func, acceleration on liquid i from neighbour j
+    accel_wall_map(i) -> vec3                 ti.func, acceleration on liquid i from the domain walls
+                                              when they are a map ([domain] walls = "map")
     absorption_scale(i) -> f32                ti.func, factor on the heat absorption δ of particle i
                                               (radiation multiplies every such part's in)
     after_velocity(dt)                        python, after v* = v + a Δt
@@ -93,6 +95,9 @@ class Part:
         raise NotImplementedError
 
     def accel_pair(self, i, j, rij, r, grad):  # pragma: no cover - a ti.func where overridden
+        raise NotImplementedError
+
+    def accel_wall_map(self, i):  # pragma: no cover - a ti.func where overridden
         raise NotImplementedError
 
     def absorption_scale(self, i):  # pragma: no cover - a ti.func where overridden

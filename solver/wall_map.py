@@ -20,8 +20,9 @@ LATTICE³ cells over the support's cube and suffix sums; they are cached under
 $TALLOW_CACHE_DIR/wall_maps by family, lattice and version. Colliders are still particles (curved
 and mesh shapes need a sampled map). The surface sits `surface_offset` beyond the face.
 
-The walls are static and insulated: they give pressure (both schemes) and contact, no viscous
-drag and no heat (the viscosity terms and XSPH see no wall neighbour: free-slip walls).
+The walls are static and insulated: they give pressure (both schemes), contact and, with a
+viscosity term, Morris et al.'s no-slip drag at the face (`drag`, a per-face table); no heat, and
+XSPH and the ghost term see no wall neighbour (no ghost friction α: map walls are no-slip).
 """
 
 import os
@@ -34,7 +35,8 @@ from . import runtime
 
 LATTICE = 128  # quadrature cells per axis over [−h, h]³ (h/64 each)
 OCTANT_STRIDE = 2  # the octant table keeps every 2nd lattice plane: 65³ entries (h/32 apart)
-TABLE_VERSION = 1  # raise when the quadrature changes: cached tables of another version are rebuilt
+TABLE_VERSION = 2  # raise when the quadrature changes: cached tables of another version are rebuilt
+VISCOUS_SOFTENING = 0.01  # the ε h² of the viscous pair kernel r·∇W / (r² + ε h²) (viscosity.py)
 
 
 def closed_faces(open_top: bool, periodic) -> list[tuple[int, int]]:
@@ -51,21 +53,29 @@ def closed_faces(open_top: bool, periodic) -> list[tuple[int, int]]:
 
 
 @ti.kernel
-def _samples(kernels: ti.template(), out: ti.types.ndarray(dtype=ti.math.vec4, ndim=3), n: ti.i32):
-    # W(|y|) and ∇_x W(x − y) at x = 0, support 1, times the cell volume, at each cell's centre
+def _samples(
+    kernels: ti.template(),
+    out: ti.types.ndarray(dtype=ti.math.vec4, ndim=3),
+    viscous: ti.types.ndarray(dtype=ti.f32, ndim=3),
+    n: ti.i32,
+):
+    # W(|y|) and ∇_x W(x − y) at x = 0, support 1, times the cell volume, at each cell's centre;
+    # and the viscous pair kernel r·∇W / (r² + ε) of the walls' no-slip drag
     cell = 2.0 / n
     for i, j, k in ti.ndrange(n, n, n):
         y = (ti.math.vec3(i, j, k) + 0.5) * cell - 1.0
         r = y.norm()
         g = kernels.grad(-y, r, 1.0)
         out[i, j, k] = ti.math.vec4(kernels.w(r, 1.0), g[0], g[1], g[2]) * cell**3
+        viscous[i, j, k] = (-y).dot(g) / (r * r + VISCOUS_SOFTENING) * cell**3
 
 
 def build_tables(kernels, n: int = LATTICE) -> dict[str, np.ndarray]:
     """S[i, j, k] = ∫ (W, ∇W) over {y_x > u_i, y_y > u_j, y_z > u_k}, u_i = −1 + 2 i / n, as suffix
     sums of the cell samples; the half-space, quarter-space and octant tables are its faces."""
     cells = np.zeros((n, n, n, 4), np.float32)
-    _samples(kernels, cells, n)
+    viscous = np.zeros((n, n, n), np.float32)
+    _samples(kernels, cells, viscous, n)
     s = cells.astype(np.float64)
     for axis in range(3):
         s = np.flip(np.cumsum(np.flip(s, axis), axis), axis)
@@ -74,6 +84,7 @@ def build_tables(kernels, n: int = LATTICE) -> dict[str, np.ndarray]:
         "half": s[0, 0][:, [0, 3]].astype(np.float32),  # beyond z: Φ, G_z
         "quarter": s[:, 0][:, :, [0, 1, 3]].astype(np.float32),  # beyond x and z: Φ, G_x, G_z
         "octant": s[::OCTANT_STRIDE, ::OCTANT_STRIDE, ::OCTANT_STRIDE].astype(np.float32),  # Φ, G
+        "viscous_slabs": viscous.astype(np.float64).sum(axis=(0, 1)),  # per z cell: ∫ r·∇W / (r² + ε)
     }
 
 
@@ -84,7 +95,7 @@ def cached_tables(kernels) -> dict[str, np.ndarray]:
     if path.is_file():
         try:
             with np.load(path, allow_pickle=False) as z:
-                tables = {k: z[k] for k in ("half", "quarter", "octant")}
+                tables = {k: z[k] for k in ("half", "quarter", "octant", "viscous_slabs")}
             if tables["half"].shape == (LATTICE + 1, 2):
                 return tables
         except (OSError, ValueError, KeyError):
@@ -103,23 +114,60 @@ def cached_tables(kernels) -> dict[str, np.ndarray]:
 
 
 @ti.kernel
-def _lattice_beyond(kernels: ti.template(), support: ti.f32, reach: ti.i32) -> ti.f32:
-    # Σ W s³ over the lattice points of spacing s = 1 one layer and more beyond a face at z = −½
-    total = 0.0
-    for i, j, k in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, 0)):
-        total += kernels.w(ti.math.vec3(i, j, k).norm(), support)
-    return total
+def _lattice_beyond(kernels: ti.template(), support: ti.f32, reach: ti.i32) -> ti.math.vec2:
+    # Σ W s³ over the lattice points of spacing s = 1 one layer and more beyond a face at z = −½,
+    # and over the whole lattice
+    beyond, total = 0.0, 0.0
+    for i, j, k in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
+        w = kernels.w(ti.math.vec3(i, j, k).norm(), support)
+        total += w
+        if k < 0:
+            beyond += w
+    return ti.math.vec2(beyond, total)
 
 
 def surface_offset(kernels, tables: dict, support_factor: float) -> float:
     """How far (over h) the map's wall surface lies beyond the domain face, so that a lattice of
     the fluid's spacing seeded half a spacing from the face is at rest density in its first layer:
     the continuous integral there exceeds the lattice's own sum over the wall side (by ~5 % of ρ0
-    for the cubic kernel at h = 2 s), which a first DFSPH step turned into a jet off every wall."""
-    missing = float(_lattice_beyond(kernels, support_factor, int(np.ceil(support_factor))))
+    for the cubic kernel at h = 2 s), which a first DFSPH step turned into a jet off every wall.
+    The masses make the lattice's full sum ρ0 (layout.py), so the wall side's share is its part of it."""
+    beyond, total = _lattice_beyond(kernels, support_factor, int(np.ceil(support_factor)))
+    missing = float(beyond) / float(total)
     u = np.linspace(-1.0, 1.0, tables["half"].shape[0])
     at = float(np.interp(missing, tables["half"][::-1, 0], u[::-1]))  # Φ(u) falls with u
     return at - 0.5 / support_factor
+
+
+@ti.kernel
+def _lattice_drag(kernels: ti.template(), support: ti.f32, reach: ti.i32, beta_max: ti.f32) -> ti.f32:
+    # Σ β r·∇W / (r² + ε h²) s³ over the wall lattice (spacing s = 1) beyond a face at z = −½, for
+    # the particle at the origin: what a first fluid layer feels from wall particles
+    total = 0.0
+    for i, j, k in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, 0)):
+        rij = -ti.math.vec3(i, j, k)
+        r = rij.norm()
+        depth = -k - 0.5
+        beta = ti.min(beta_max, 1.0 + depth / 0.5)
+        total += beta * rij.dot(kernels.grad(rij, r, support)) / (r * r + VISCOUS_SOFTENING * support * support)
+    return total
+
+
+def drag_table(tables: dict, beta_max: float) -> np.ndarray:
+    """K(u) = ∫ r·∇W / (r² + ε) β dy over the wall beyond one face at distance u (over h), h = 1,
+    at the half-space table's distances; β = min(β_max, 1 + depth / u) is Morris et al.'s no-slip
+    extrapolation with the depth below the face (viscosity.py's wall map; the face is the no-slip
+    plane: from the offset surface instead, the plates of the Poiseuille case slipped by 0.08 h)."""
+    slabs = tables["viscous_slabs"]
+    n = len(slabs)
+    dz = 2.0 / n
+    z = -1.0 + (np.arange(n) + 0.5) * dz
+    out = np.zeros(tables["half"].shape[0])
+    for k, u in enumerate(np.linspace(-1.0, 1.0, len(out))):
+        frac = np.clip((z + dz / 2 - u) / dz, 0.0, 1.0)
+        beta = np.minimum(beta_max, 1.0 + (z - u) / u) if u > 0 else np.full(n, beta_max)
+        out[k] = float(np.sum(slabs * frac * np.maximum(beta, 1.0)))
+    return out.astype(np.float32)
 
 
 @ti.data_oriented
@@ -139,6 +187,7 @@ class BoxWallMap:
         )
         tables = cached_tables(kernels)
         self.offset = surface_offset(kernels, tables, support_factor)
+        self.support_factor = float(support_factor)
         self.half = ti.Vector.field(2, ti.f32, tables["half"].shape[0])
         self.quarter = ti.Vector.field(3, ti.f32, tables["quarter"].shape[:2])
         self.octant = ti.Vector.field(4, ti.f32, tables["octant"].shape[:3])
@@ -146,6 +195,26 @@ class BoxWallMap:
         self.quarter.from_numpy(tables["quarter"])
         self.octant.from_numpy(tables["octant"])
         self.grad = ti.Vector.field(3, ti.f32, capacity)
+        self._tables = tables
+        self.has_drag = False
+
+    def enable_drag(self, beta_max: float) -> None:
+        """The no-slip drag table (`drag`), for a viscosity term: a shot without one allocates none.
+        Scaled so that a lattice's first layer, half a spacing from the face, feels the drag of the
+        wall lattice the map replaces (the continuous integral is 11 % weaker there for the cubic
+        kernel at h = 2 s, and the Poiseuille flow slipped by it: 2.2 % error against 1.4 %)."""
+        table = drag_table(self._tables, beta_max)
+        k = self.support_factor
+        u = np.linspace(-1.0, 1.0, len(table))
+        reach = int(np.ceil(k))
+        # wall particles carry the calibrated mass ρ0 s³ / Σ W (layout.py), the map ρ0 per volume
+        lattice = float(_lattice_drag(self.kernels, k, reach, beta_max)) / float(
+            _lattice_beyond(self.kernels, k, reach)[1]
+        )
+        table = table * np.float32(lattice / (float(np.interp(0.5 / k, u, table)) / k**2))
+        self.drag_table = ti.field(ti.f32, len(table))
+        self.drag_table.from_numpy(table)
+        self.has_drag = True
 
     # ------------------------------------------------------------ table lookups (u: distance / h)
     @ti.func
@@ -215,6 +284,19 @@ class BoxWallMap:
                 for m in ti.static(range(3)):
                     grad[c[m][1]] += c[m][2] * t[1 + c[m][1]]
         return phi, grad / h
+
+    @ti.func
+    def drag(self, x: ti.math.vec3, h: ti.f32) -> ti.f32:
+        """Σ_faces K(u_f) / h²: the walls' ∫ β r·∇W / (r² + ε h²) dy at x (negative: it brakes).
+        Face by face: at an edge the two faces' overlap counts twice (a small region, and drag)."""
+        k = 0.0
+        for f in ti.static(self.faces):
+            u = f[1] * (f[2] - x[f[0]]) / h
+            if u < 1.0:
+                c = self._cell(u, LATTICE)
+                i = ti.cast(c[0], ti.i32)
+                k += self.drag_table[i] * (1.0 - c[1]) + self.drag_table[i + 1] * c[1]
+        return k / (h * h)
 
     @ti.func
     def push_out(self, x: ti.math.vec3, v: ti.math.vec3):

@@ -122,6 +122,7 @@ def poiseuille(
     method: str = "explicit",
     times: tuple | None = None,
     layers: int | None = None,
+    walls: str = "particles",
 ) -> CaseResult:
     """Morris, Fox & Zhu 1997 start-up flow between plates: relative L2 of u(y, t) ≤ 2 %."""
     L, F = 1e-3, 2e-4 * (nu / 1e-6)
@@ -142,6 +143,7 @@ min = [0.0, 0.0, 0.0]
 max = [{lx}, {L}, {lz}]
 periodic = [true, false, true]
 open_top = false
+walls = "{walls}"
 [[objects]]
 name = "fluid"
 material = "water"
@@ -170,7 +172,7 @@ laplacian = "{laplacian}"
         ref = poiseuille_reference(y, t, L=L, nu=nu, F=F)
         errors[f"t={t:g}"] = float(np.linalg.norm(u - ref) / np.linalg.norm(ref))
     err = max(errors.values())
-    name = "poiseuille" if nu == 1e-6 else f"poiseuille_nu{nu:g}"
+    name = ("poiseuille" if nu == 1e-6 else f"poiseuille_nu{nu:g}") + ("_map" if walls == "map" else "")
     extra = {}
     visc = next(t for t in sim.terms if t.name == "viscosity")
     if hasattr(visc, "cg_stats"):
@@ -290,6 +292,11 @@ def dambreak(
 def hydrostatic_map(quick: bool, arch: str) -> CaseResult:
     """The water column at rest in a tank whose walls are a map (no wall particles): mean compression ≤ 1 %, nothing leaks."""
     return hydrostatic(quick, arch, walls="map")
+
+
+def poiseuille_map(quick: bool, arch: str) -> CaseResult:
+    """The start-up flow between plates that are map walls (no-slip by the walls' integral): relative L2 of u(y, t) ≤ 2 %."""
+    return poiseuille(quick, arch, walls="map")
 
 
 def dambreak_map(quick: bool, arch: str) -> CaseResult:

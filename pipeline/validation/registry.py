@@ -39,6 +39,7 @@ CASES: dict[str, Case] = {
     "stickiness": Case(flow.stickiness, quick=True),
     # the tank's walls as a map instead of particles (solver/wall_map.py)
     "hydrostatic_map": Case(flow.hydrostatic_map, quick=True),
+    "poiseuille_map": Case(flow.poiseuille_map, quick=True),
     "dambreak_map": Case(flow.dambreak_map, quick=True),
     "hydrostatic_dfsph_map": Case(stability.hydrostatic_dfsph_map, quick=True),
     # walls and rotation

@@ -91,6 +91,7 @@ class SchemeBase(Part):
         self.has_ghost = self.ghost is not None
         self.density_terms = [t for t in parts if t.has("density_extra")]
         self.force_terms = [t for t in parts if t.has("accel_pair")]
+        self.wall_map_terms = [t for t in parts if t.has("accel_wall_map")] if ctx.has_wall_map else []
         self.density_sum = DensitySum(ctx, self.density_terms)
         ctx.grid.attach(self.density_sum)
         self.gravity = ti.math.vec3(*ctx.gravity)

@@ -96,6 +96,8 @@ class Dfsph(SchemeBase):
         # force terms that set no step limit of their own (their accelerations bound the scheme's step)
         self.own_force_terms = [t for t in self.force_terms if type(t).dt_limit is Part.dt_limit]
         self.limited_force_terms = [t for t in self.force_terms if type(t).dt_limit is not Part.dt_limit]
+        self.own_wall_terms = [t for t in self.wall_map_terms if type(t).dt_limit is Part.dt_limit]
+        self.limited_wall_terms = [t for t in self.wall_map_terms if type(t).dt_limit is not Part.dt_limit]
         self._own_a2 = ti.field(ti.f32, ())  # max |a|² of gravity and the own force terms
         # V_j ∇W_ij per pair slot, from the build (DensityAndFactor): every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)
@@ -278,6 +280,10 @@ class Dfsph(SchemeBase):
                         own += t.accel_pair(i, j, rij, r, grad)
                     for t in ti.static(self.limited_force_terms):
                         limited += t.accel_pair(i, j, rij, r, grad)
+                for t in ti.static(self.own_wall_terms):
+                    own += t.accel_wall_map(i)
+                for t in ti.static(self.limited_wall_terms):
+                    limited += t.accel_wall_map(i)
                 ti.atomic_max(self._own_a2[None], own.norm_sqr())
                 a = own + limited
             s.accel[i] = a

@@ -122,6 +122,8 @@ class Wcsph(SchemeBase):
                         a += t.accel_pair(i, j, rij, r, grad)
                 if ti.static(self.ctx.has_wall_map):
                     a += self.wall_pressure(i)
+                for t in ti.static(self.wall_map_terms):
+                    a += t.accel_wall_map(i)
             s.accel[i] = a
 
     def prime(self) -> None:

@@ -11,6 +11,7 @@ system is symmetric positive definite:
             the axis neighbours carry no shear and the steady Poiseuille flow comes out 33 % fast:
             the lattice-seeded flow validations name "morris")
     morris: B_ij = (μ_i + μ_j) c_ij I       (consistent Laplacian on a lattice; brakes rigid rotation)
+    map walls: the Morris wall block b_i I from the walls' integral (viscosity.py, wall_map_drag)
     solid neighbours: the Morris block with either operator (the r̂r̂ᵀ projection of a half-empty
     kernel at a wall under-counts the tangential drag: the steady Poiseuille profile came out 40 %
     fast with it, 0.3 % with the Morris wall block)
@@ -57,6 +58,7 @@ class ImplicitViscosity(ExplicitViscosity):
     name = "viscosity"
     fields = {"mu": (ti.f32, 0)}
     accel_pair = Term.accel_pair  # not a force-pass term: it solves after the velocity update
+    accel_wall_map = Term.accel_wall_map
 
     def __init__(self, params, ctx):
         super().__init__(params, ctx)
@@ -74,6 +76,8 @@ class ImplicitViscosity(ExplicitViscosity):
         # iteration of the solve, which then need not recompute kernel gradients, μ and wall maps
         self.block = ti.Vector.field(6, ti.f32, ctx.grid.pair_capacity)
         self.sums = ti.field(ti.f64, len(_SUMS))  # the CG scalars kept on the device between launches
+        # the map walls' isotropic block b_i (B = b_i I, v_s = 0 on the right-hand side), from start()
+        self.wall_block = ti.field(ti.f32, cap if ctx.has_wall_map else 1)
         self.cg_stats = {
             "solves": 0,
             "explicit_steps": 0,
@@ -136,6 +140,11 @@ class ImplicitViscosity(ExplicitViscosity):
                     else:
                         res -= B @ (vi - s.velocity[j])
                         D += dt * B
+                if ti.static(self.ctx.has_wall_map):
+                    b = self.wall_map_drag(i)
+                    self.wall_block[i] = b
+                    res -= b * vi
+                    D += (dt * b) * ti.Matrix.identity(ti.f32, 3)
                 scale2 += ti.cast((s.mass[i] * vi).norm_sqr(), ti.f64)
             pre = D.inverse()
             res *= dt
@@ -177,6 +186,8 @@ class ImplicitViscosity(ExplicitViscosity):
                     if s.phase[j] == LIQUID:
                         d = pi - self.p[j]
                     out += dt * _symmetric_times(self.block[p], d)
+                if ti.static(self.ctx.has_wall_map):
+                    out += (dt * self.wall_block[i]) * pi
             self.ap[i] = out
             pap += ti.cast(self.p[i].dot(out), ti.f64)
         self.sums[PAP] = pap

@@ -20,7 +20,9 @@ Solid neighbours (colliders, walls, unmelted solid) are no-slip at the solid's s
 et al.'s extrapolation: the pair's relative velocity is v_ij = β (v_i − v_s), β = min(β_max, 1 +
 d_s / d_i), with d the distances of the solid particle and of i from the solid's surface (a wall
 velocity imposed at the solid particles themselves would put the no-slip plane half a spacing
-inside the wall, and the wall slips). With the ghost term on, the wall's friction α of seed
+inside the wall, and the wall slips). Map walls ([domain] walls = "map") take the same Morris
+wall form as an integral over the wall region with β from the depth below the face (no-slip at
+the face; no α: map walls have no ghost friction), `accel_wall_map`. With the ghost term on, the wall's friction α of seed
 eq. 16 (α = 0 no-slip, α = 1 free slip) scales the tangential part and the normal part is the
 solid's own, so that α = 0 is exact no-slip at the surface and α = 1 exerts no shear:
 
@@ -69,6 +71,8 @@ class ExplicitViscosity(Term):
             )
         self.mu_max = ti.field(ti.f32, ())
         self.beta_max = float(params.wall_beta_max)
+        if ctx.has_wall_map:  # the map walls' no-slip drag (solver/wall_map.py)
+            ctx.walls.enable_drag(self.beta_max)
 
     @ti.kernel
     def update_mu(self):
@@ -137,6 +141,20 @@ class ExplicitViscosity(Term):
             lap = k.laplacian_sym(r, s.h[i], s.h[j])
             a = -(0.5 * (mu_i + mu_j)) / rho_i * (m_j / rho_j) * vij * lap
         return a
+
+    @ti.func
+    def wall_map_drag(self, i: ti.i32) -> ti.f32:
+        """b_i ≥ 0 with the map walls' viscous force −b_i (v_i − v_s), v_s = 0: the Morris wall form
+        of every operator, Σ_b m_i 2μ_i / ρ_i² F_ib β_b taken as ρ0 ∫_B β r·∇W / (r² + 0.01 h²) dy."""
+        s = self.ctx.state
+        rho = s.density[i]
+        k = self.ctx.walls.drag(s.position[i], s.h[i])
+        return -s.mass[i] * self.tables.rest_density[s.object[i]] * 2.0 * s.mu[i] / (rho * rho) * k
+
+    @ti.func
+    def accel_wall_map(self, i: ti.i32) -> ti.math.vec3:
+        s = self.ctx.state
+        return -self.wall_map_drag(i) / s.mass[i] * s.velocity[i]
 
     def dt_limit(self) -> tuple[float, str]:
         nu = float(self.mu_max[None])

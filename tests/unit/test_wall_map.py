@@ -143,3 +143,25 @@ def test_contact_keeps_centres_inside_the_map_walls(cpu, tmp_path):
     x = sim.state.position.to_numpy()[: sim.state.n]
     assert x[:, [0, 2]].min() >= -0.1 and x[:, 1].min() >= 0.0
     assert sim.state.n_dynamic == 1024
+
+
+def test_implicit_viscosity_is_no_slip_at_map_walls(cpu):
+    """The implicit solve's wall block: the steady flow between map-wall plates within 1 % (a
+    solve that dropped the walls' block slips at the plates)."""
+    r = flow.poiseuille(True, cpu, method="implicit", walls="map", times=(1.0,))
+    assert r.error <= 0.01, r.details
+
+
+def test_map_drag_matches_the_wall_lattice_at_the_first_layer(cpu):
+    m = wall_map.BoxWallMap(KernelSet("cubic"), *BOX, False, (False,) * 3, 8, 2.0)
+    m.enable_drag(2.0)
+    s = 0.01  # spacing; h = 2 s
+    lattice = float(wall_map._lattice_drag(m.kernels, 2.0, 2, 2.0)) / s**2  # its sum in units of s
+
+    @ti.kernel
+    def drag(x: ti.math.vec3) -> ti.f32:
+        return m.drag(x, 2 * s)
+
+    assert drag(ti.math.vec3(0.5, s / 2, 0.5)) == pytest.approx(lattice, rel=1e-3)
+    assert drag(ti.math.vec3(0.5, 0.5, 0.5)) == 0.0
+    assert drag(ti.math.vec3(0.5, 1.5 * s, 0.5)) > drag(ti.math.vec3(0.5, s / 2, 0.5))  # weaker further in (negative)

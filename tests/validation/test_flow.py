@@ -5,7 +5,9 @@ import pytest
 from pipeline.validation import CASES, flow
 
 
-@pytest.mark.parametrize("case", ["hydrostatic", "poiseuille", "dambreak", "hydrostatic_map", "dambreak_map"])
+@pytest.mark.parametrize(
+    "case", ["hydrostatic", "poiseuille", "dambreak", "hydrostatic_map", "poiseuille_map", "dambreak_map"]
+)
 def test_flow_case(case):
     result = CASES[case](quick=True, arch="cpu")
     assert result.error <= result.tolerance, result.details
