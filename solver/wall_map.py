@@ -195,6 +195,13 @@ class BoxWallMap:
         self.quarter.from_numpy(tables["quarter"])
         self.octant.from_numpy(tables["octant"])
         self.grad = ti.Vector.field(3, ti.f32, capacity)
+        self.phi = ti.field(ti.f32, capacity)  # Φ per particle from the density pass
+        # the neighbours of a full lattice neighbourhood: the walls' Φ of it stands for the wall
+        # particles a neighbour count would have seen (DFSPH's splash test)
+        reach = int(np.ceil(support_factor))
+        ax = np.arange(-reach, reach + 1)
+        r = np.linalg.norm(np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3), axis=1)
+        self.full_neighbours = float(np.count_nonzero((r > 0) & (r < support_factor)))  # lists leave i out
         self._tables = tables
         self.has_drag = False
 

@@ -28,7 +28,14 @@ Warm start: each solve starts from the previous substep's total κ (the density 
 Restart state (`attributes`, `restart_meta`): the κ totals per particle and the last
 and own steps, so that a resumed run warm-starts as the uninterrupted one did. `pressure` is not
 among them: every density solve rewrites it (warm start or reset) before anything reads it.
-Stable step: dt ≤ cfl · spacing / max |v| and the force limit; no sound speed.
+Map walls (`[domain] walls = "map"`, solver/wall_map.py) are one more solid neighbour of every
+particle: ∫_B ∇W from the density pass in α and both solves (v_b = 0, κ_i once), and their Φ share
+of a full neighbourhood counts in the splash test of the divergence solve, as wall particles did.
+Stable step: dt ≤ cfl · spacing / max |v| over the particles with a neighbour, dt ≤ spacing / |v|
+for one in free flight (none within its support: it moves ballistically and, at a spacing per
+substep, cannot cross a solid layer before the layer is in its list; map walls clamp it anyway),
+and the force limit; no sound speed. A single splash droplet thrown to the dam-break tank's
+ceiling set the step for a third of a second at 0.4 spacings.
 """
 
 import math
@@ -166,7 +173,10 @@ class Dfsph(SchemeBase):
                     ti.atomic_add(self.err[None], ti.cast(res, ti.f64))
                 else:
                     res = ti.max(div, 0.0)
-                    if g.neighbor_count[i] < MIN_NEIGHBOURS_DIVERGENCE:
+                    neighbours = ti.cast(g.neighbor_count[i], ti.f32)
+                    if ti.static(self.ctx.has_wall_map):  # the walls' share, as wall particles counted
+                        neighbours += self.ctx.walls.phi[i] * self.ctx.walls.full_neighbours
+                    if neighbours < MIN_NEIGHBOURS_DIVERGENCE:
                         res = 0.0
                     step = res * s.dfsph_alpha[i] / dt
                     ti.atomic_add(self.err[None], ti.cast(res * dt, ti.f64))
@@ -331,13 +341,16 @@ class Dfsph(SchemeBase):
 
     def dt_limits(self) -> list[tuple[float, str]]:
         vmax, amax = self.max_speed(), self.max_accel()  # measured after the last substep (or prime)
+        listed = self.last_stats.max_listed_speed
         dx = self.ctx.min_spacing
         out = []
-        if vmax > 0:
-            out.append((self.cfl * dx / vmax, "cfl"))
+        if listed > 0:
+            out.append((self.cfl * dx / listed, "cfl"))
+        if vmax > listed:  # a particle in free flight (no neighbour): at most a spacing per substep
+            out.append((dx / vmax, "cfl:free_flight"))
         if amax > 0:
             out.append((self.force_factor * math.sqrt(dx / amax), "force"))
-        own = [d for d, r in out if r == "cfl"]
+        own = [d for d, r in out if r.startswith("cfl")]
         own_a = math.sqrt(max(float(self._own_a2[None]), 0.0))  # from the last force pass, as amax
         if own_a > 0:
             own.append(self.force_factor * math.sqrt(dx / own_a))

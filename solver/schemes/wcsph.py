@@ -9,7 +9,8 @@ Eq. 28 (Adams et al. 2007) is used for every shot: with equal masses and kernel 
 eq. 8 without the factor ½ of [MCG03] — Σ_j V_j (p_i + p_j) ∇W_ij estimates ∇p, so the ½ would
 halve the effective stiffness. Without the ghost term, solid neighbours mirror the liquid
 particle's pressure and density (a pressure-mirroring boundary); with it they carry the
-nearest liquid's (section 3.2.2).
+nearest liquid's (section 3.2.2). Map walls (solver/wall_map.py) mirror the pressure the same
+way through ∫_B ∇W: a_i −= 2 ρ0 p_i / ρ_i² ∫_B ∇W.
 """
 
 import math
