@@ -23,7 +23,6 @@ class StepStats(NamedTuple):
     bad_particle: int  # index of a particle with a non-finite or huge value, -1 when none
     outside: int = 0  # dynamic particles outside the neighbour grid's box
     outside_particle: int = -1  # the highest index among them
-    max_listed_speed: float = 0.0  # m/s over the dynamic particles with a neighbour (not in free flight)
 
 
 @ti.func
@@ -98,7 +97,6 @@ class SchemeBase(Part):
         ctx.grid.attach(self.density_sum)
         self.gravity = ti.math.vec3(*ctx.gravity)
         self._v2, self._a2, self._bad = ti.field(ti.f32, ()), ti.field(ti.f32, ()), ti.field(ti.i32, ())
-        self._listed_v2 = ti.field(ti.f32, ())
         self._outside, self._outside_particle = ti.field(ti.i32, ()), ti.field(ti.i32, ())
         self.last_stats = StepStats(0.0, 0.0, -1)
         # heat parts on their own step ([solver] heat_step = "own"): the Simulation sets heat_dt to
@@ -168,10 +166,9 @@ class SchemeBase(Part):
                 s.velocity[i] = v
 
     @ti.kernel
-    def _measure(self) -> ti.types.vector(5, ti.f32):
+    def _measure(self) -> ti.math.vec4:
         s, g = self.ctx.state, self.ctx.grid
         self._v2[None] = 0.0
-        self._listed_v2[None] = 0.0
         self._a2[None] = 0.0
         self._bad[None] = -1
         self._outside[None] = 0
@@ -180,8 +177,6 @@ class SchemeBase(Part):
             v2 = s.velocity[i].norm_sqr()
             a2 = s.accel[i].norm_sqr()
             ti.atomic_max(self._v2[None], v2)
-            if g.neighbor_count[i] > 0:
-                ti.atomic_max(self._listed_v2[None], v2)
             ti.atomic_max(self._a2[None], a2)
             rho = s.density[i]
             x2 = s.position[i].norm_sqr()
@@ -199,20 +194,14 @@ class SchemeBase(Part):
             elif not g.inside(s.position[i]):
                 ti.atomic_add(self._outside[None], 1)
                 ti.atomic_max(self._outside_particle[None], i)
-        return ti.Vector(
-            [
-                self._v2[None],
-                self._a2[None],
-                ti.cast(self._outside[None], ti.f32),
-                ti.cast(self._bad[None], ti.f32),
-                self._listed_v2[None],
-            ]
+        return ti.math.vec4(
+            self._v2[None], self._a2[None], ti.cast(self._outside[None], ti.f32), ti.cast(self._bad[None], ti.f32)
         )
 
     def measure(self) -> StepStats:
         """max |v|, max |a|, a non-finite particle (or -1) and the particles outside the grid's box,
         for dt and for diagnosis; kept as `last_stats` (one kernel and one transfer per substep)."""
-        v2, a2, outside, bad, listed_v2 = self._measure()
+        v2, a2, outside, bad = self._measure()
         outside = int(outside)
         self.last_stats = StepStats(
             math.sqrt(max(float(v2), 0.0)),
@@ -220,7 +209,6 @@ class SchemeBase(Part):
             int(bad),
             outside,
             int(self._outside_particle[None]) if outside else -1,
-            math.sqrt(max(float(listed_v2), 0.0)),
         )
         return self.last_stats
 

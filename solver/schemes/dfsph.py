@@ -31,11 +31,7 @@ among them: every density solve rewrites it (warm start or reset) before anythin
 Map walls (`[domain] walls = "map"`, solver/wall_map.py) are one more solid neighbour of every
 particle: ∫_B ∇W from the density pass in α and both solves (v_b = 0, κ_i once), and their Φ share
 of a full neighbourhood counts in the splash test of the divergence solve, as wall particles did.
-Stable step: dt ≤ cfl · spacing / max |v| over the particles with a neighbour, dt ≤ spacing / |v|
-for one in free flight (none within its support: it moves ballistically and, at a spacing per
-substep, cannot cross a solid layer before the layer is in its list; map walls clamp it anyway),
-and the force limit; no sound speed. A single splash droplet thrown to the dam-break tank's
-ceiling set the step for a third of a second at 0.4 spacings.
+Stable step: dt ≤ cfl · spacing / max |v| and the force limit; no sound speed.
 """
 
 import math
@@ -341,16 +337,13 @@ class Dfsph(SchemeBase):
 
     def dt_limits(self) -> list[tuple[float, str]]:
         vmax, amax = self.max_speed(), self.max_accel()  # measured after the last substep (or prime)
-        listed = self.last_stats.max_listed_speed
         dx = self.ctx.min_spacing
         out = []
-        if listed > 0:
-            out.append((self.cfl * dx / listed, "cfl"))
-        if vmax > listed:  # a particle in free flight (no neighbour): at most a spacing per substep
-            out.append((dx / vmax, "cfl:free_flight"))
+        if vmax > 0:
+            out.append((self.cfl * dx / vmax, "cfl"))
         if amax > 0:
             out.append((self.force_factor * math.sqrt(dx / amax), "force"))
-        own = [d for d, r in out if r.startswith("cfl")]
+        own = [d for d, r in out if r == "cfl"]
         own_a = math.sqrt(max(float(self._own_a2[None]), 0.0))  # from the last force pass, as amax
         if own_a > 0:
             own.append(self.force_factor * math.sqrt(dx / own_a))

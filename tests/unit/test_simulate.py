@@ -160,34 +160,3 @@ def test_dfsph_resume_equals_uninterrupted(dfsph_shot, tmp_path):
     # the warm start has something to carry (else the test could not tell)
     assert np.any(at_resume["dfsph_kappa"] > 0) and np.any(at_resume["dfsph_kappa_v"] > 0)
     frames_equal(full / "cache", part / "cache", range(1001, 1008))
-
-
-@pytest.mark.parametrize(("droplet_y", "reason", "spacings"), [(0.55, "cfl:free_flight", 1.0), (0.41, "cfl", 0.4)])
-def test_dfsph_step_of_a_droplet_in_free_flight(tmp_path, droplet_y, reason, spacings):
-    """A droplet with no neighbour (well above the resting column) may move a spacing per substep;
-    one within the column's support keeps the CFL factor's 0.4 spacings."""
-    from pipeline.shot import load_shot
-    from pipeline.validation import flow
-    from solver.simulate import Simulation
-
-    s = 0.025
-    solver = '[solver]\nscheme = "dfsph"\nkernel = "cubic"\n[solver.dfsph]\ncfl = 0.4'
-    text = flow.hydrostatic_shot(s, "droplet", solver=solver).replace(
-        "\n[terms.viscosity]",
-        f"""
-[[objects]]
-name = "droplet"
-material = "water"
-shape = {{ type = "box", min = [0.0, {droplet_y}, 0.0], max = [{s}, {droplet_y + s}, {s}] }}
-spacing = {s}
-phase = "liquid"
-velocity = [0.0, 0.0, 2.0]
-[terms.viscosity]""",
-        1,
-    )
-    (tmp_path / "droplet.toml").write_text(text)
-    sim = Simulation(load_shot(tmp_path / "droplet.toml"), "cpu")
-    sim.scheme.prime()
-    dt, why = min(sim.scheme.dt_limits())
-    assert why == reason
-    assert dt == pytest.approx(spacings * s / 2.0, rel=1e-4)
