@@ -211,13 +211,29 @@ def colour_field_normals(points: np.ndarray, support: float, period=None) -> np.
     return np.where(norm > 1e-12, normals / np.maximum(norm, 1e-12), 0.0)
 
 
+def unit_lattice(support: float) -> np.ndarray:
+    """The points of a cubic lattice of spacing 1 around the origin (included) that a kernel of
+    this support (in spacings) can reach, as an (N, 3) array: the lattice sums' neighbourhood."""
+    n = math.ceil(support) + 1
+    ax = np.arange(-n, n + 1, dtype=float)
+    return np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+
+
 def lattice_density_sum(kernel: str, spacing: float, support: float) -> float:
     """Σ_j W(|x_j|, h) over an infinite cubic lattice, including j = 0 (numpy twin of kernels.py)."""
-    n = math.ceil(support / spacing) + 1
-    ax = np.arange(-n, n + 1) * spacing
-    g = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
-    r = np.linalg.norm(g, axis=1)
-    return float(kernel_w(kernel, r, support).sum())
+    g = unit_lattice(support / spacing) * spacing
+    return float(kernel_w(kernel, np.linalg.norm(g, axis=1), support).sum())
+
+
+def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
+    """dW/dr of the scheme's gradient kernel (numpy twin of kernels.py: spiky or cubic spline)."""
+    if kernel == "mcg03":
+        return np.where(r < h, -45.0 / (math.pi * h**6) * (h - r) ** 2, 0.0)
+    q = r / h
+    sigma = 8.0 / (math.pi * h**3)
+    return np.where(
+        q <= 0.5, sigma * 6 * (3 * q * q - 2 * q) / h, np.where(q <= 1.0, -sigma * 6 * (1 - q) ** 2 / h, 0.0)
+    )
 
 
 def kernel_w(kernel: str, r: np.ndarray, h: float) -> np.ndarray:

@@ -31,12 +31,17 @@ import tempfile
 import numpy as np
 import taichi as ti
 
-from . import runtime
+from . import runtime, seeding
 
 LATTICE = 128  # quadrature cells per axis over [−h, h]³ (h/64 each)
 OCTANT_STRIDE = 2  # the octant table keeps every 2nd lattice plane: 65³ entries (h/32 apart)
 TABLE_VERSION = 2  # raise when the quadrature changes: cached tables of another version are rebuilt
 VISCOUS_SOFTENING = 0.01  # the ε h² of the viscous pair kernel r·∇W / (r² + ε h²) (viscosity.py)
+
+
+def _distances(n: int) -> np.ndarray:
+    """The distances (over h) at which the half-space and drag tables are kept: n from −1 to 1."""
+    return np.linspace(-1.0, 1.0, n)
 
 
 def closed_faces(open_top: bool, periodic) -> list[tuple[int, int]]:
@@ -113,44 +118,32 @@ def cached_tables(kernels) -> dict[str, np.ndarray]:
     return tables
 
 
-@ti.kernel
-def _lattice_beyond(kernels: ti.template(), support: ti.f32, reach: ti.i32) -> ti.math.vec2:
-    # Σ W s³ over the lattice points of spacing s = 1 one layer and more beyond a face at z = −½,
-    # and over the whole lattice
-    beyond, total = 0.0, 0.0
-    for i, j, k in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, reach + 1)):
-        w = kernels.w(ti.math.vec3(i, j, k).norm(), support)
-        total += w
-        if k < 0:
-            beyond += w
-    return ti.math.vec2(beyond, total)
-
-
 def surface_offset(kernels, tables: dict, support_factor: float) -> float:
     """How far (over h) the map's wall surface lies beyond the domain face, so that a lattice of
     the fluid's spacing seeded half a spacing from the face is at rest density in its first layer:
     the continuous integral there exceeds the lattice's own sum over the wall side (by ~5 % of ρ0
     for the cubic kernel at h = 2 s), which a first DFSPH step turned into a jet off every wall.
     The masses make the lattice's full sum ρ0 (layout.py), so the wall side's share is its part of it."""
-    beyond, total = _lattice_beyond(kernels, support_factor, int(np.ceil(support_factor)))
-    missing = float(beyond) / float(total)
-    u = np.linspace(-1.0, 1.0, tables["half"].shape[0])
+    g = seeding.unit_lattice(support_factor)
+    w = seeding.kernel_w(kernels.family, np.linalg.norm(g, axis=1), support_factor)
+    missing = float(w[g[:, 2] < 0].sum() / w.sum())
+    u = _distances(tables["half"].shape[0])
     at = float(np.interp(missing, tables["half"][::-1, 0], u[::-1]))  # Φ(u) falls with u
     return at - 0.5 / support_factor
 
 
-@ti.kernel
-def _lattice_drag(kernels: ti.template(), support: ti.f32, reach: ti.i32, beta_max: ti.f32) -> ti.f32:
-    # Σ β r·∇W / (r² + ε h²) s³ over the wall lattice (spacing s = 1) beyond a face at z = −½, for
-    # the particle at the origin: what a first fluid layer feels from wall particles
-    total = 0.0
-    for i, j, k in ti.ndrange((-reach, reach + 1), (-reach, reach + 1), (-reach, 0)):
-        rij = -ti.math.vec3(i, j, k)
-        r = rij.norm()
-        depth = -k - 0.5
-        beta = ti.min(beta_max, 1.0 + depth / 0.5)
-        total += beta * rij.dot(kernels.grad(rij, r, support)) / (r * r + VISCOUS_SOFTENING * support * support)
-    return total
+def _lattice_drag(family: str, support: float, beta_max: float) -> float:
+    """Σ β r·∇W / (r² + ε h²) V_j over the wall lattice (spacing 1, the calibrated volume 1 / Σ W)
+    beyond a face at z = −½, for the particle at the origin: a first fluid layer's drag from wall
+    particles (viscosity.py's wall form)."""
+    g = seeding.unit_lattice(support)
+    r = np.linalg.norm(g, axis=1)
+    volume = 1.0 / seeding.kernel_w(family, r, support).sum()
+    wall = g[:, 2] < 0
+    beta = np.minimum(beta_max, 1.0 + (-g[wall, 2] - 0.5) / 0.5)
+    rw = r[wall]
+    f = rw * seeding.kernel_derivative(family, rw, support) / (rw**2 + VISCOUS_SOFTENING * support**2)
+    return float(volume * np.sum(beta * f))
 
 
 def drag_table(tables: dict, beta_max: float) -> np.ndarray:
@@ -163,7 +156,7 @@ def drag_table(tables: dict, beta_max: float) -> np.ndarray:
     dz = 2.0 / n
     z = -1.0 + (np.arange(n) + 0.5) * dz
     out = np.zeros(tables["half"].shape[0])
-    for k, u in enumerate(np.linspace(-1.0, 1.0, len(out))):
+    for k, u in enumerate(_distances(len(out))):
         frac = np.clip((z + dz / 2 - u) / dz, 0.0, 1.0)
         beta = np.minimum(beta_max, 1.0 + (z - u) / u) if u > 0 else np.full(n, beta_max)
         out[k] = float(np.sum(slabs * frac * np.maximum(beta, 1.0)))
@@ -198,11 +191,9 @@ class BoxWallMap:
         self.phi = ti.field(ti.f32, capacity)  # Φ per particle from the density pass
         # the neighbours of a full lattice neighbourhood: the walls' Φ of it stands for the wall
         # particles a neighbour count would have seen (DFSPH's splash test)
-        reach = int(np.ceil(support_factor))
-        ax = np.arange(-reach, reach + 1)
-        r = np.linalg.norm(np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3), axis=1)
+        r = np.linalg.norm(seeding.unit_lattice(support_factor), axis=1)
         self.full_neighbours = float(np.count_nonzero((r > 0) & (r < support_factor)))  # lists leave i out
-        self._tables = tables
+        self._tables = {k: tables[k] for k in ("half", "viscous_slabs")}  # what enable_drag reads
         self.has_drag = False
 
     def enable_drag(self, beta_max: float) -> None:
@@ -212,13 +203,8 @@ class BoxWallMap:
         kernel at h = 2 s, and the Poiseuille flow slipped by it: 2.2 % error against 1.4 %)."""
         table = drag_table(self._tables, beta_max)
         k = self.support_factor
-        u = np.linspace(-1.0, 1.0, len(table))
-        reach = int(np.ceil(k))
-        # wall particles carry the calibrated mass ρ0 s³ / Σ W (layout.py), the map ρ0 per volume
-        lattice = float(_lattice_drag(self.kernels, k, reach, beta_max)) / float(
-            _lattice_beyond(self.kernels, k, reach)[1]
-        )
-        table = table * np.float32(lattice / (float(np.interp(0.5 / k, u, table)) / k**2))
+        lattice = _lattice_drag(self.kernels.family, k, beta_max)
+        table = table * np.float32(lattice / (float(np.interp(0.5 / k, _distances(len(table)), table)) / k**2))
         self.drag_table = ti.field(ti.f32, len(table))
         self.drag_table.from_numpy(table)
         self.has_drag = True
@@ -232,10 +218,11 @@ class BoxWallMap:
         return ti.math.vec2(i, t - i)
 
     @ti.func
-    def _half(self, u: ti.f32) -> ti.math.vec2:
+    def _lerp(self, table: ti.template(), u: ti.f32):
+        """A table over the LATTICE + 1 distances, linearly interpolated at u."""
         c = self._cell(u, LATTICE)
         i = ti.cast(c[0], ti.i32)
-        return self.half[i] * (1.0 - c[1]) + self.half[i + 1] * c[1]
+        return table[i] * (1.0 - c[1]) + table[i + 1] * c[1]
 
     @ti.func
     def _quarter(self, u: ti.f32, v: ti.f32) -> ti.math.vec3:
@@ -272,7 +259,7 @@ class BoxWallMap:
         grad = ti.math.vec3(0.0)
         for f in ti.static(range(len(self.faces))):
             if u[f] < 1.0:
-                t = self._half(u[f])
+                t = self._lerp(self.half, u[f])
                 phi += t[0]
                 grad[ti.static(self.faces[f][0])] += ti.static(self.faces[f][1]) * t[1]
         for e in ti.static(self.edges):
@@ -300,9 +287,7 @@ class BoxWallMap:
         for f in ti.static(self.faces):
             u = f[1] * (f[2] - x[f[0]]) / h
             if u < 1.0:
-                c = self._cell(u, LATTICE)
-                i = ti.cast(c[0], ti.i32)
-                k += self.drag_table[i] * (1.0 - c[1]) + self.drag_table[i + 1] * c[1]
+                k += self._lerp(self.drag_table, u)
         return k / (h * h)
 
     @ti.func

@@ -49,6 +49,12 @@ FactorSums = ti.types.vector(5, ti.f32)  # ρ, Σ V_j ∇W_ij (3), Σ_liquid |V_
 MIN_NEIGHBOURS_DIVERGENCE = 20  # fewer (3D): a splash or surface particle, left out of the divergence solve
 
 
+def _by_step_limit(terms: list) -> tuple[list, list]:
+    """(the terms without a step limit of their own, those with one)."""
+    own = [t for t in terms if type(t).dt_limit is Part.dt_limit]
+    return own, [t for t in terms if t not in own]
+
+
 @ti.data_oriented
 class Dfsph(SchemeBase):
     name = "dfsph"
@@ -97,10 +103,8 @@ class Dfsph(SchemeBase):
         self._last_dt = None
         self._own_dt = None  # the scheme's own stable step (its dt_limits), last asked
         # force terms that set no step limit of their own (their accelerations bound the scheme's step)
-        self.own_force_terms = [t for t in self.force_terms if type(t).dt_limit is Part.dt_limit]
-        self.limited_force_terms = [t for t in self.force_terms if type(t).dt_limit is not Part.dt_limit]
-        self.own_wall_terms = [t for t in self.wall_map_terms if type(t).dt_limit is Part.dt_limit]
-        self.limited_wall_terms = [t for t in self.wall_map_terms if type(t).dt_limit is not Part.dt_limit]
+        self.own_force_terms, self.limited_force_terms = _by_step_limit(self.force_terms)
+        self.own_wall_terms, self.limited_wall_terms = _by_step_limit(self.wall_map_terms)
         self._own_a2 = ti.field(ti.f32, ())  # max |a|² of gravity and the own force terms
         # V_j ∇W_ij per pair slot, from the build (DensityAndFactor): every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)

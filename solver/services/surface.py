@@ -24,12 +24,10 @@ from ..parts import Phase, Service
 
 def flat_face_colour(kernel: str, support_factor: float) -> float:
     """Colour c of a particle on a flat face of a cubic lattice (numpy twin of the surface pass)."""
-    from ..seeding import kernel_w
+    from ..seeding import kernel_w, unit_lattice
 
     h = support_factor
-    n = math.ceil(h) + 1
-    ax = np.arange(-n, n + 1, dtype=float)
-    g = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+    g = unit_lattice(h)
     w = kernel_w(kernel, np.linalg.norm(g, axis=1), h)
     volume = 1.0 / w.sum()
     return float(volume * w[g[:, 2] <= 0].sum())

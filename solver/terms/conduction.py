@@ -18,37 +18,21 @@ Reads: position, mass, density, h, temperature, object. Writes: heat_rate.
 Stable step: dt ≤ f ρ c h² / k (f = solver.thermal_factor, h the finest spacing).
 """
 
-import math
-
 import numpy as np
 import taichi as ti
 
 from pipeline.shot.terms.conduction import ConductionParams
 
 from ..parts import Phase, Role
+from ..seeding import kernel_derivative, kernel_w, unit_lattice
 from ..services.heat_budget import HeatBudget
 from .base import Term
 
 
-def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
-    """dW/dr of the scheme's gradient kernel (numpy twin of kernels.py: spiky or cubic spline)."""
-    if kernel == "mcg03":
-        return np.where(r < h, -45.0 / (math.pi * h**6) * (h - r) ** 2, 0.0)
-    q = r / h
-    sigma = 8.0 / (math.pi * h**3)
-    return np.where(
-        q <= 0.5, sigma * 6 * (3 * q * q - 2 * q) / h, np.where(q <= 1.0, -sigma * 6 * (1 - q) ** 2 / h, 0.0)
-    )
-
-
 def lattice_laplacian_factor(kernel: str, support_factor: float, eta: float) -> float:
     """(1/2) Σ_j V_j 2 (0 − x_j²) (r_j·∇W)/(r_j² + η² h²) on a unit cubic lattice: 1 if exact."""
-    from ..seeding import kernel_w
-
     h = support_factor
-    n = math.ceil(h) + 1
-    ax = np.arange(-n, n + 1, dtype=float)
-    g = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+    g = unit_lattice(h)
     r = np.linalg.norm(g, axis=1)
     volume = 1.0 / kernel_w(kernel, r, h).sum()
     m = r > 0

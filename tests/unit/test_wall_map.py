@@ -156,7 +156,7 @@ def test_map_drag_matches_the_wall_lattice_at_the_first_layer(cpu):
     m = wall_map.BoxWallMap(KernelSet("cubic"), *BOX, False, (False,) * 3, 8, 2.0)
     m.enable_drag(2.0)
     s = 0.01  # spacing; h = 2 s
-    lattice = float(wall_map._lattice_drag(m.kernels, 2.0, 2, 2.0)) / s**2  # its sum in units of s
+    lattice = wall_map._lattice_drag("cubic", 2.0, 2.0) / s**2  # its sum in units of s
 
     @ti.kernel
     def drag(x: ti.math.vec3) -> ti.f32:
