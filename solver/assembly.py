@@ -41,15 +41,24 @@ def declared_services(classes) -> list:
     return out
 
 
+def _map_friction(spec, collider) -> float:
+    """Eq. 16's α of a map collider: its own `friction`, else the ghost term's; no-slip (0) without
+    the ghost term, as for particle colliders (viscosity.py)."""
+    if spec.terms.ghost is None:
+        return 0.0
+    return collider.friction if collider.friction is not None else spec.terms.ghost.friction
+
+
 def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | None = None) -> Assembly:
     """Build every part of the shot's simulation; `restart` = (arrays, meta) of a cache frame."""
+    from .boundary_map import BoundaryMaps
     from .context import Context
     from .kernels import KernelSet
     from .neighbors import NeighborGrid
     from .schemes.registry import SCHEMES
     from .state import ParticleState
     from .terms.registry import selected_classes
-    from .wall_map import BoxWallMap, closed_faces
+    from .wall_map import closed_faces
 
     arch = runtime.init(arch)
     spec = shot.spec
@@ -96,12 +105,16 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     )
     mixed = Role.CHANGES_H in roles
     kernels = KernelSet(sol.kernel, mixed=mixed)
-    walls = None
-    faces = closed_faces(spec.domain.open_top, spec.domain.periodic)
-    if spec.domain.walls == "map" and faces:
-        walls = BoxWallMap(
-            kernels, dmin, dmax, spec.domain.open_top, spec.domain.periodic, state.capacity, sol.support_factor
-        )
+    d = spec.domain
+    box = (dmin, dmax, d.open_top, d.periodic) if d.walls == "map" and closed_faces(d.open_top, d.periodic) else None
+    map_colliders = [
+        (c.shape, layout.collider_meshes.get(k), _map_friction(spec, c))
+        for k, c in enumerate(spec.colliders)
+        if c.boundary == "map"
+    ]
+    walls = None  # a shot without map boundaries builds no table
+    if box is not None or map_colliders:
+        walls = BoundaryMaps(kernels, state.capacity, sol.support_factor, box, map_colliders, layout.max_h)
     ctx = Context(
         state=state,
         grid=grid,

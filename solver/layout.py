@@ -27,6 +27,7 @@ class Layout:
     base_size: list  # per object index: (mass, h, radius) of an unsplit particle (split level 0)
     min_spacing: float
     max_h: float
+    collider_meshes: dict  # collider index -> its placed trimesh (mesh colliders only)
 
 
 def _relaxed(spec, i: int, pts, spacing: float, meshes: dict):
@@ -103,6 +104,11 @@ def build_layout(shot: LoadedShot) -> Layout:
     ref_density = shot.materials[ref.name].density
     bnd: list[dict] = []
     for c, col in enumerate(spec.colliders):
+        objects.append({"name": col.name, "kind": "collider", "material": ""})
+        rest.append(ref_density)
+        if col.boundary == "map":  # no particles: solver/collider_map.py
+            base.append((ref_density * min_spacing**3, max_h, min_spacing / 2))
+            continue
         s = col.spacing or min_spacing
         thickness = (col.layers * s) if col.layers else max_h
         pts = seeding.sample_shell(col.shape, s, thickness, meshes.get(("colliders", c)))
@@ -114,12 +120,10 @@ def build_layout(shot: LoadedShot) -> Layout:
                 h=sol.support_factor * s,
                 radius=s / 2,
                 temperature=col.temperature_c + ZERO_CELSIUS,
-                object=len(objects),
+                object=len(objects) - 1,
                 spacing=s,
             )
         )
-        objects.append({"name": col.name, "kind": "collider", "material": ""})
-        rest.append(ref_density)
         base.append((ref_density * s**3, sol.support_factor * s, s / 2))
     if spec.domain.walls == "particles":
         pts = seeding.sample_walls(
@@ -178,6 +182,7 @@ def build_layout(shot: LoadedShot) -> Layout:
         base_size=base,
         min_spacing=min_spacing,
         max_h=max_h,
+        collider_meshes={c: m for (section, c), m in meshes.items() if section == "colliders"},
     )
 
 

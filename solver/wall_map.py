@@ -163,13 +163,39 @@ def drag_table(tables: dict, beta_max: float) -> np.ndarray:
     return out.astype(np.float32)
 
 
+def calibrated_drag_table(family: str, tables: dict, support_factor: float, beta_max: float) -> np.ndarray:
+    """The no-slip drag table scaled so that a lattice's first layer, half a spacing from the face,
+    feels the drag of the wall lattice the map replaces (the continuous integral is 11 % weaker
+    there for the cubic kernel at h = 2 s, and the Poiseuille flow slipped by it: 2.2 % error
+    against 1.4 %)."""
+    table = drag_table(tables, beta_max)
+    k = support_factor
+    lattice = _lattice_drag(family, k, beta_max)
+    return table * np.float32(lattice / (float(np.interp(0.5 / k, _distances(len(table)), table)) / k**2))
+
+
+@ti.func
+def table_cell(u: ti.f32, n: ti.template()) -> ti.math.vec2:
+    """(index, fraction) of u ∈ [−1, 1] on a table of n intervals; clamped beyond."""
+    t = ti.math.clamp((u + 1.0) * 0.5 * n, 0.0, float(n))
+    i = ti.min(ti.cast(t, ti.i32), n - 1)
+    return ti.math.vec2(i, t - i)
+
+
+@ti.func
+def table_lerp(table: ti.template(), u: ti.f32):
+    """A table over the LATTICE + 1 distances, linearly interpolated at u."""
+    c = table_cell(u, LATTICE)
+    i = ti.cast(c[0], ti.i32)
+    return table[i] * (1.0 - c[1]) + table[i + 1] * c[1]
+
+
 @ti.data_oriented
 class BoxWallMap:
-    """The domain box's walls as a map: `sample(x, h)` gives (Φ, G) at a particle, `push_out`
-    the contact, `grad` holds G per particle from the density pass (what the pressure solve reads)."""
+    """The domain box's walls as a map: `sample(x, h)` gives (Φ, G) at a particle, `drag` the
+    no-slip drag, `push_out` the contact, `solid` whether a point lies beyond a closed face."""
 
-    def __init__(self, kernels, lo, hi, open_top: bool, periodic, capacity: int, support_factor: float):
-        self.kernels = kernels
+    def __init__(self, lo, hi, open_top: bool, periodic, tables: dict, offset: float):
         faces = closed_faces(open_top, periodic)
         self.faces = tuple((axis, side, float(hi[axis] if side > 0 else lo[axis])) for axis, side in faces)
         # (face index, axis, side) of every edge's two and every corner's three faces
@@ -178,55 +204,19 @@ class BoxWallMap:
         self.corners = tuple(
             (p, q, r) for p in idx for q in idx for r in idx if p[0] < q[0] < r[0] and len({p[1], q[1], r[1]}) == 3
         )
-        tables = cached_tables(kernels)
-        self.offset = surface_offset(kernels, tables, support_factor)
-        self.support_factor = float(support_factor)
+        self.offset = offset
         self.half = ti.Vector.field(2, ti.f32, tables["half"].shape[0])
         self.quarter = ti.Vector.field(3, ti.f32, tables["quarter"].shape[:2])
         self.octant = ti.Vector.field(4, ti.f32, tables["octant"].shape[:3])
         self.half.from_numpy(tables["half"])
         self.quarter.from_numpy(tables["quarter"])
         self.octant.from_numpy(tables["octant"])
-        self.grad = ti.Vector.field(3, ti.f32, capacity)
-        self.phi = ti.field(ti.f32, capacity)  # Φ per particle from the density pass
-        # the neighbours of a full lattice neighbourhood: the walls' Φ of it stands for the wall
-        # particles a neighbour count would have seen (DFSPH's splash test)
-        r = np.linalg.norm(seeding.unit_lattice(support_factor), axis=1)
-        self.full_neighbours = float(np.count_nonzero((r > 0) & (r < support_factor)))  # lists leave i out
-        self._tables = {k: tables[k] for k in ("half", "viscous_slabs")}  # what enable_drag reads
-        self.has_drag = False
-
-    def enable_drag(self, beta_max: float) -> None:
-        """The no-slip drag table (`drag`), for a viscosity term: a shot without one allocates none.
-        Scaled so that a lattice's first layer, half a spacing from the face, feels the drag of the
-        wall lattice the map replaces (the continuous integral is 11 % weaker there for the cubic
-        kernel at h = 2 s, and the Poiseuille flow slipped by it: 2.2 % error against 1.4 %)."""
-        table = drag_table(self._tables, beta_max)
-        k = self.support_factor
-        lattice = _lattice_drag(self.kernels.family, k, beta_max)
-        table = table * np.float32(lattice / (float(np.interp(0.5 / k, _distances(len(table)), table)) / k**2))
-        self.drag_table = ti.field(ti.f32, len(table))
-        self.drag_table.from_numpy(table)
-        self.has_drag = True
+        self.drag_table = None  # the no-slip drag table, shared (boundary_map.py enable_drag)
 
     # ------------------------------------------------------------ table lookups (u: distance / h)
     @ti.func
-    def _cell(self, u: ti.f32, n: ti.template()) -> ti.math.vec2:
-        """(index, fraction) of u ∈ [−1, 1] on a table of n intervals; clamped beyond."""
-        t = ti.math.clamp((u + 1.0) * 0.5 * n, 0.0, float(n))
-        i = ti.min(ti.cast(t, ti.i32), n - 1)
-        return ti.math.vec2(i, t - i)
-
-    @ti.func
-    def _lerp(self, table: ti.template(), u: ti.f32):
-        """A table over the LATTICE + 1 distances, linearly interpolated at u."""
-        c = self._cell(u, LATTICE)
-        i = ti.cast(c[0], ti.i32)
-        return table[i] * (1.0 - c[1]) + table[i + 1] * c[1]
-
-    @ti.func
     def _quarter(self, u: ti.f32, v: ti.f32) -> ti.math.vec3:
-        a, b = self._cell(u, LATTICE), self._cell(v, LATTICE)
+        a, b = table_cell(u, LATTICE), table_cell(v, LATTICE)
         i, j = ti.cast(a[0], ti.i32), ti.cast(b[0], ti.i32)
         lo = self.quarter[i, j] * (1.0 - b[1]) + self.quarter[i, j + 1] * b[1]
         hi = self.quarter[i + 1, j] * (1.0 - b[1]) + self.quarter[i + 1, j + 1] * b[1]
@@ -235,7 +225,7 @@ class BoxWallMap:
     @ti.func
     def _octant(self, u: ti.math.vec3) -> ti.math.vec4:
         n = ti.static(LATTICE // OCTANT_STRIDE)
-        c0, c1, c2 = self._cell(u[0], n), self._cell(u[1], n), self._cell(u[2], n)
+        c0, c1, c2 = table_cell(u[0], n), table_cell(u[1], n), table_cell(u[2], n)
         i, j, k = ti.cast(c0[0], ti.i32), ti.cast(c1[0], ti.i32), ti.cast(c2[0], ti.i32)
         out = ti.math.vec4(0.0)
         for d0 in ti.static(range(2)):
@@ -259,7 +249,7 @@ class BoxWallMap:
         grad = ti.math.vec3(0.0)
         for f in ti.static(range(len(self.faces))):
             if u[f] < 1.0:
-                t = self._lerp(self.half, u[f])
+                t = table_lerp(self.half, u[f])
                 phi += t[0]
                 grad[ti.static(self.faces[f][0])] += ti.static(self.faces[f][1]) * t[1]
         for e in ti.static(self.edges):
@@ -287,7 +277,7 @@ class BoxWallMap:
         for f in ti.static(self.faces):
             u = f[1] * (f[2] - x[f[0]]) / h
             if u < 1.0:
-                k += self._lerp(self.drag_table, u)
+                k += table_lerp(self.drag_table, u)
         return k / (h * h)
 
     @ti.func
@@ -303,3 +293,11 @@ class BoxWallMap:
                 if f[1] * v[f[0]] > 0.0:
                     v[f[0]] = 0.0
         return x, v
+
+    @ti.func
+    def solid(self, x: ti.math.vec3) -> ti.i32:
+        out = 0
+        for f in ti.static(self.faces):
+            if f[1] * (f[2] - x[f[0]]) < 0.0:
+                out = 1
+        return out

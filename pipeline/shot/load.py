@@ -366,6 +366,7 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
                     str(c.set_margin_k),
                 )
             )
+    _check_map_colliders(path, spec, problems)
     # solver/assembly.py: the neighbour grid's cell stencil would visit one cell twice
     _, max_h = budget.spacings(spec)
     d = spec.domain
@@ -380,6 +381,29 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
                 )
             )
             break
+
+
+def _check_map_colliders(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
+    """A map collider (solver/collider_map.py) is built for one kernel support, exchanges no heat,
+    casts no shadow and takes no adhesion: a shot that needs one of those keeps it as particles."""
+    t = spec.terms
+    needs = [
+        (t.splitting is not None, "[terms.splitting] (it changes the kernel support a map is built for)"),
+        (t.radiation is not None, "[terms.radiation] (a map collider casts no shadow)"),
+        (t.adhesion is not None, "[terms.adhesion] (a map collider takes no adhesion)"),
+    ]
+    for k, col in enumerate(spec.colliders):
+        if col.boundary != "map":
+            continue
+        reasons = [why for on, why in needs if on]
+        if col.conductivity is not None and t.conduction is not None:
+            reasons.append(f"colliders[{k}].conductivity with [terms.conduction] (a map collider exchanges no heat)")
+        if reasons:
+            problems.append(
+                ShotProblem(
+                    path, f"colliders[{k}].boundary", '"particles" in a shot with ' + "; ".join(reasons), '"map"'
+                )
+            )
 
 
 def _hash(spec: Shot, assets: dict[str, Path]) -> str:

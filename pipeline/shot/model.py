@@ -150,13 +150,16 @@ class ColliderSpec(Spec):
     conductivity: Annotated[float, Field(gt=0)] | None = None
     spacing: PositiveFloat | None = None  # default: the finest object spacing
     layers: Annotated[int, Field(ge=1, le=8)] | None = None  # default: enough to cover the kernel support
+    # boundary particles (a shell), or a volume map sampled from the shape's signed distance
+    # (no particles: pressure, contact and the viscous drag with `friction`; solver/collider_map.py)
+    boundary: Literal["particles", "map"] = "particles"
 
 
 class DomainSpec(Spec):
     min: Vec3
     max: Vec3
-    # the domain faces: boundary particles, a closed-form map of the box (no particles: free-slip,
-    # insulated walls that give pressure and contact, solver/wall_map.py) or none
+    # the domain faces: boundary particles, a closed-form map of the box (no particles: insulated
+    # walls that give pressure, contact and a no-slip drag, solver/wall_map.py) or none
     walls: Literal["particles", "map", "none"] = "particles"
     open_top: bool = True
     periodic: tuple[bool, bool, bool] = (False, False, False)  # periodic axes have no walls

@@ -304,6 +304,11 @@ def dambreak_map(quick: bool, arch: str) -> CaseResult:
     return dambreak(quick, arch, walls="map")
 
 
+def stickiness_map(quick: bool, arch: str) -> CaseResult:
+    """The stickiness ordering with the slope and the plate as volume maps (no collider particles): travel rises strictly with α."""
+    return stickiness(quick, arch, boundary="map")
+
+
 def dambreak_result(
     ts: list[float], zs: list[float], particles: int, seconds: float, details: dict, name: str = "dambreak"
 ) -> CaseResult:
@@ -322,9 +327,11 @@ def dambreak_result(
 
 
 # ---------------------------------------------------------------- stickiness (seed figs. 27-29)
-def stickiness(quick: bool, arch: str) -> CaseResult:
+def stickiness(quick: bool, arch: str, boundary: str = "particles") -> CaseResult:
     """The same blob on the same slope with α = 0.2, 0.5, 0.8 travels strictly farther as α grows."""
     src = WAX_SLOPE_CASE.read_text()
+    if boundary == "map":  # the slope and the plate as volume maps (solver/collider_map.py)
+        src = src.replace("\n[[colliders]]\n", '\n[[colliders]]\nboundary = "map"\n')
     duration = 0.6 if quick else 1.5
     travel, airborne = {}, {}
     t0 = time.perf_counter()
@@ -347,7 +354,7 @@ def stickiness(quick: bool, arch: str) -> CaseResult:
     ratio = travel[0.2] / travel[0.8] if travel[0.8] > 0 else 1.0
     passed = increasing and airborne[0.2] == 0
     return CaseResult(
-        "stickiness",
+        "stickiness_map" if boundary == "map" else "stickiness",
         "travel(0.2)/travel(0.8) (must rise strictly with alpha)",
         ratio,
         1.0,

@@ -42,6 +42,9 @@ CASES: dict[str, Case] = {
     "poiseuille_map": Case(flow.poiseuille_map, quick=True),
     "dambreak_map": Case(flow.dambreak_map, quick=True),
     "hydrostatic_dfsph_map": Case(stability.hydrostatic_dfsph_map, quick=True),
+    # colliders as volume maps instead of particles (solver/collider_map.py)
+    "stickiness_map": Case(flow.stickiness_map, quick=True),
+    "bowl_map": Case(walls.bowl_map, quick=True),
     # walls and rotation
     "film_flow": Case(walls.film_flow, quick=True),
     "spinning_blob": Case(walls.spinning_blob, quick=True),

@@ -258,3 +258,108 @@ def falling_remnant(quick: bool, arch: str) -> CaseResult:
             "phase_change": sim.stats().get("phase_change"),
         },
     )
+
+
+# ---------------------------------------------------------------- a mesh bowl as a volume map
+BOWL_RADIUS = 0.05  # outer radius of the hemispherical bowl (m)
+BOWL_WALL = 0.012  # its wall's thickness: 1.5 kernel supports at the full size's 4 mm
+BOWL_CENTRE = (0.0, 0.07, 0.0)  # the hemisphere's centre: the rim's height
+BOWL_COMPRESSION = 0.0025  # mean compression at the end (the particle bowl's: 0.12 %)
+BOWL_SHOT = """
+[shot]
+name = "bowl_map"
+frames = [1, 100]
+[domain]
+min = [-0.08, 0.0, -0.08]
+max = [0.08, 0.16, 0.08]
+walls = "none"
+[[objects]]
+name = "water"
+material = "water"
+shape = {{ type = "box", min = [{lo}, {bottom}, {lo}], max = [{hi}, {top}, {hi}] }}
+spacing = {spacing}
+phase = "liquid"
+[[colliders]]
+name = "bowl"
+shape = {{ type = "mesh", path = "bowl.obj", translate = [0.0, {bowl_y}, 0.0] }}
+boundary = "{boundary}"
+[solver]
+scheme = "dfsph"
+[terms.viscosity]
+method = "implicit"
+"""
+
+
+def bowl_mesh(sections: int = 64):
+    """A watertight hemispherical bowl, opening up (+y): a closed (r, y) profile of the wall
+    revolved by trimesh, its rim at y = 0 in its own frame."""
+    from trimesh.creation import revolve
+
+    a = np.linspace(0.0, math.pi / 2, 32)
+    outer = np.c_[BOWL_RADIUS * np.sin(a), -BOWL_RADIUS * np.cos(a)]
+    inner = (BOWL_RADIUS - BOWL_WALL) * np.c_[np.sin(a[::-1]), -np.cos(a[::-1])]
+    profile = np.vstack([outer, inner, outer[:1]])
+    mesh = revolve(profile, sections=sections)  # about z, heights along z
+    mesh.apply_transform(np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], float))  # z up -> y up
+    return mesh
+
+
+def bowl_map(quick: bool, arch: str, boundary: str = "map") -> CaseResult:
+    """A ball of water slumps into a mesh bowl (trimesh) that is a volume map: no particle gets into or through the bowl's wall."""
+    import tempfile
+    from pathlib import Path
+
+    from pipeline.shot import load_shot
+    from solver.simulate import Simulation
+
+    spacing = 0.004 if quick else 0.002
+    t_end = 0.6 if quick else 1.2
+    folder = Path(tempfile.mkdtemp(prefix="tallow-validate-"))
+    mesh = bowl_mesh()
+    bowl_y = BOWL_CENTRE[1]  # `translate` moves the mesh from its own frame, where the rim is at y = 0
+    mesh.export(folder / "bowl.obj")
+    # water at rest in the bowl's bottom: a block whose particles in the wall are carved away
+    # (load: nothing seeded within half a spacing of a collider), whose corners stay inside the
+    # bowl's outer sphere, and whose top is low enough that its slump cannot reach the rim
+    floor = BOWL_CENTRE[1] - (BOWL_RADIUS - BOWL_WALL)
+    half = 0.023
+    text = BOWL_SHOT.format(
+        spacing=spacing, lo=-half, hi=half, bottom=floor, top=floor + 0.015, bowl_y=bowl_y, boundary=boundary
+    )
+    (folder / "case.toml").write_text(text)
+    t0 = time.perf_counter()
+    sim = Simulation(load_shot(folder / "case.toml"), arch)
+    centre = np.asarray(BOWL_CENTRE)
+    inner = BOWL_RADIUS - BOWL_WALL
+    leaks, steps = 0, 6
+    for k in range(1, steps + 1):
+        sim.advance_to(t_end * k / steps, k)
+        x = _liquid(sim)["position"]
+        r = np.linalg.norm(x - centre, axis=1)
+        # in the wall or through it: beyond the inner surface (by more than the contact's half
+        # spacing) below the rim, or anywhere below the bowl
+        leaks = max(
+            leaks, int(np.count_nonzero(((r > inner + spacing / 2) & (x[:, 1] < centre[1])) | (x[:, 1] < 0.02)))
+        )
+    liq = _liquid(sim)
+    # the map's pressure holds the water, not the contact alone: without the map's ∫∇W in the
+    # pressure solve nothing leaks either, but the pool sits 0.42 % compressed (0.12 % with it)
+    compression = float(np.mean(np.maximum(liq["density"] / 1000.0 - 1.0, 0.0)))
+    return CaseResult(
+        "bowl_map" if boundary == "map" else "bowl",
+        f"particles in or through the bowl's wall (most over the run; and mean compression ≤ {BOWL_COMPRESSION:.2%})",
+        float(leaks),
+        0.0,
+        leaks == 0 and compression <= BOWL_COMPRESSION,
+        sim.state.n_dynamic,
+        round(time.perf_counter() - t0, 2),
+        {
+            "mean_compression": round(compression, 5),
+            "map_bytes": sim.ctx.walls.map_bytes if sim.ctx.walls is not None else 0,
+            "bowl_area_m2": round(float(mesh.area), 6),
+            "max_speed_end": round(float(np.linalg.norm(liq["velocity"], axis=1).max()), 4),
+            "lowest_y": round(float(liq["position"][:, 1].min()), 5),
+            "bowl_bottom_inside_y": round(float(centre[1] - inner), 5),
+            "boundary_particles": sim.state.n_boundary,
+        },
+    )

@@ -65,14 +65,14 @@ class DensitySum:
     def end(self, i: ti.i32, count: ti.i32, acc: ti.f32):
         s = self.ctx.state
         if s.phase[i] == LIQUID:
-            rho = acc
-            for t in ti.static(self.density_terms):
-                rho += t.density_extra(i, acc)
-            if ti.static(self.ctx.has_wall_map):  # the walls' share ρ0 ∫_B W, and ∫_B ∇W for the pressure
+            if ti.static(self.ctx.has_wall_map):  # the maps' share ρ0 ∫_B W, and ∫_B ∇W for the pressure
                 phi, grad = self.ctx.walls.sample(s.position[i], s.h[i])
-                rho += self.tables.rest_density[s.object[i]] * phi
+                acc += self.tables.rest_density[s.object[i]] * phi
                 self.ctx.walls.grad[i] = grad
                 self.ctx.walls.phi[i] = phi
+            rho = acc
+            for t in ti.static(self.density_terms):
+                rho += t.density_extra(i, acc)  # given the particles' and the maps' sum
             s.density[i] = rho
 
 

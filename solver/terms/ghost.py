@@ -8,7 +8,8 @@
    particles are not under-dense and do not cluster into a shell (seed fig. 7). Only particles
    whose liquid + solid sum is below `air_below` ρ0 are near enough the surface to have air in
    their support (Schechter & Bridson samples air ghosts outside the liquid only); interior particles, whose
-   reflections all land in the liquid, skip the test.
+   reflections all land in the liquid, skip the test. A reflection inside a map boundary (the
+   domain's map walls, a map collider) is solid, not air; the map's share counts in that sum.
 3. Each solid particle takes the density (hence pressure) of its nearest liquid particle, making
    the pressure continuous across the boundary (no penetration, no separation).
 4. Ghost velocity of solid particles, seed eq. 16:  v_ghost = v_N^solid + α v_T^liquid, with the
@@ -65,7 +66,11 @@ class GhostSph(Term):
                 half = s.radius[i]  # half a spacing (radius = spacing / 2)
                 for p in range(g.first[i], g.end(i)):
                     rij = g.offset(xi, s.position[g.neighbors[p]])
-                    if g.occupied(g.wrap(xi + rij), half, i) == 0:  # the reflection of j through i is air
+                    xg = g.wrap(xi + rij)
+                    air = g.occupied(xg, half, i) == 0  # the reflection of j through i is air
+                    if ti.static(self.ctx.has_wall_map):
+                        air = air and self.ctx.walls.solid(xg) == 0  # a map's solid is not air
+                    if air:
                         extra += s.mass[i] * k.w(rij.norm(), hi)
                 # the air fills the support's deficit, never more: on a lattice a drift of a quarter
                 # spacing moves every reflection off its site at once, and uncapped that reads as a

@@ -11,7 +11,8 @@ system is symmetric positive definite:
             the axis neighbours carry no shear and the steady Poiseuille flow comes out 33 % fast:
             the lattice-seeded flow validations name "morris")
     morris: B_ij = (μ_i + μ_j) c_ij I       (consistent Laplacian on a lattice; brakes rigid rotation)
-    map walls: the Morris wall block b_i I from the walls' integral (viscosity.py, wall_map_drag)
+    map walls and colliders: the Morris wall block from the maps' integral, b_i I for the walls and
+            b_i ((1 − α)(I − n nᵀ) + n nᵀ) for a collider of friction α (viscosity.py, wall_map_drag)
     solid neighbours: the Morris block with either operator (the r̂r̂ᵀ projection of a half-empty
     kernel at a wall under-counts the tangential drag: the steady Poiseuille profile came out 40 %
     fast with it, 0.3 % with the Morris wall block)
@@ -77,7 +78,7 @@ class ImplicitViscosity(ExplicitViscosity):
         self.block = ti.Vector.field(6, ti.f32, ctx.grid.pair_capacity)
         self.sums = ti.field(ti.f64, len(_SUMS))  # the CG scalars kept on the device between launches
         # the map walls' isotropic block b_i (B = b_i I, v_s = 0 on the right-hand side), from start()
-        self.wall_block = ti.field(ti.f32, cap if ctx.has_wall_map else 1)
+        self.wall_block = ti.Vector.field(6, ti.f32, cap if ctx.has_wall_map else 1)  # symmetric, as `block`
         self.cg_stats = {
             "solves": 0,
             "explicit_steps": 0,
@@ -142,9 +143,9 @@ class ImplicitViscosity(ExplicitViscosity):
                         D += dt * B
                 if ti.static(self.ctx.has_wall_map):
                     b = self.wall_map_drag(i)
-                    self.wall_block[i] = b
-                    res -= b * vi
-                    D += (dt * b) * ti.Matrix.identity(ti.f32, 3)
+                    self.wall_block[i] = ti.Vector([b[0, 0], b[1, 1], b[2, 2], b[0, 1], b[0, 2], b[1, 2]])
+                    res -= b @ vi
+                    D += dt * b
                 scale2 += ti.cast((s.mass[i] * vi).norm_sqr(), ti.f64)
             pre = D.inverse()
             res *= dt
@@ -187,7 +188,7 @@ class ImplicitViscosity(ExplicitViscosity):
                         d = pi - self.p[j]
                     out += dt * _symmetric_times(self.block[p], d)
                 if ti.static(self.ctx.has_wall_map):
-                    out += (dt * self.wall_block[i]) * pi
+                    out += dt * _symmetric_times(self.wall_block[i], pi)
             self.ap[i] = out
             pap += ti.cast(self.p[i].dot(out), ti.f64)
         self.sums[PAP] = pap

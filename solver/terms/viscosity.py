@@ -143,9 +143,10 @@ class ExplicitViscosity(Term):
         return a
 
     @ti.func
-    def wall_map_drag(self, i: ti.i32) -> ti.f32:
-        """b_i ≥ 0 with the map walls' viscous force −b_i (v_i − v_s), v_s = 0: the Morris wall form
-        of every operator, Σ_b m_i 2μ_i / ρ_i² F_ib β_b taken as ρ0 ∫_B β r·∇W / (r² + 0.01 h²) dy."""
+    def wall_map_drag(self, i: ti.i32) -> ti.math.mat3:
+        """B_i (symmetric, ≥ 0) with the map boundaries' viscous force −B_i (v_i − v_s), v_s = 0:
+        the Morris wall form of every operator, Σ_b m_i 2μ_i / ρ_i² F_ib β_b taken as
+        ρ0 ∫_B β r·∇W / (r² + 0.01 h²) dy, a collider's tangential part scaled by (1 − α)."""
         s = self.ctx.state
         rho = s.density[i]
         k = self.ctx.walls.drag(s.position[i], s.h[i])
@@ -154,7 +155,7 @@ class ExplicitViscosity(Term):
     @ti.func
     def accel_wall_map(self, i: ti.i32) -> ti.math.vec3:
         s = self.ctx.state
-        return -self.wall_map_drag(i) / s.mass[i] * s.velocity[i]
+        return -(self.wall_map_drag(i) @ s.velocity[i]) / s.mass[i]
 
     def dt_limit(self) -> tuple[float, str]:
         nu = float(self.mu_max[None])

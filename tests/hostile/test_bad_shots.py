@@ -294,6 +294,16 @@ def test_object_entirely_inside_a_collider_is_refused(check):
     assert_refused(check(raw), "objects[0].shape", "not entirely inside colliders", "colliders[0] 'plate'")
 
 
+def test_a_map_collider_that_must_exchange_heat_or_cast_a_shadow_is_refused(check):
+    raw = base_shot()  # conduction with the plate's conductivity, and radiation
+    raw["colliders"][0]["boundary"] = "map"
+    assert_refused(check(raw), "colliders[0].boundary", '"particles"', "[terms.radiation]", "conductivity")
+    del raw["terms"]["radiation"], raw["terms"]["emission"], raw["heat_sources"]
+    del raw["colliders"][0]["conductivity"]
+    status, err, _ = check(raw)
+    assert status == 0, err  # insulated and in the dark: a map is fine
+
+
 def test_domain_walls_are_counted(check):
     raw = base_shot()
     raw["domain"] = {"min": [0.0, 0.0, 0.0], "max": [40.0, 40.0, 40.0], "walls": "particles"}

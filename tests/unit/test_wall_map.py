@@ -21,6 +21,13 @@ def cpu():
     return "cpu"
 
 
+def _box(family: str, open_top: bool = False, periodic=(False,) * 3, offset: float | None = None):
+    k = KernelSet(family)
+    tables = wall_map.cached_tables(k)
+    off = wall_map.surface_offset(k, tables, 2.0) if offset is None else offset
+    return wall_map.BoxWallMap(*BOX, open_top, periodic, tables, off)
+
+
 def _probe(m):
     @ti.kernel
     def probe(x: ti.math.vec3, h: ti.f32) -> ti.math.vec4:
@@ -60,8 +67,7 @@ def test_tables_by_symmetry(cpu, family):
 
 @pytest.mark.parametrize("family", ["cubic", "mcg03"])
 def test_map_matches_an_independent_quadrature(cpu, family):
-    m = wall_map.BoxWallMap(KernelSet(family), *BOX, False, (False,) * 3, 8, 2.0)
-    m.offset = 0.0  # the exact integral of the box's complement (the lattice calibration apart)
+    m = _box(family, offset=0.0)  # the exact integral of the box's complement (the lattice calibration apart)
     probe = _probe(m)
     for x in (
         [0.5, 0.5, 0.5],
@@ -76,7 +82,7 @@ def test_map_matches_an_independent_quadrature(cpu, family):
 
 def test_cubic_gradient_is_the_maps_own(cpu):
     """For the cubic family ∫ ∇W is the gradient of ∫ W: compare with central differences."""
-    m = wall_map.BoxWallMap(KernelSet("cubic"), *BOX, True, (False,) * 3, 8, 2.0)
+    m = _box("cubic", open_top=True)
     probe = _probe(m)
     e = 1e-3
     for x in ([0.5, 0.02, 0.5], [0.015, 0.03, 0.02], [0.97, 0.5, 0.99]):
@@ -86,7 +92,7 @@ def test_cubic_gradient_is_the_maps_own(cpu):
 
 
 def test_open_top_and_periodic_axes_have_no_face(cpu):
-    m = wall_map.BoxWallMap(KernelSet("cubic"), *BOX, True, (True, False, False), 8, 2.0)
+    m = _box("cubic", open_top=True, periodic=(True, False, False))
     probe = _probe(m)
     assert probe([0.5, 0.995, 0.5])[0] == 0.0  # under the open top
     assert probe([0.001, 0.5, 0.5])[0] == 0.0  # at a periodic x face
@@ -153,14 +159,16 @@ def test_implicit_viscosity_is_no_slip_at_map_walls(cpu):
 
 
 def test_map_drag_matches_the_wall_lattice_at_the_first_layer(cpu):
-    m = wall_map.BoxWallMap(KernelSet("cubic"), *BOX, False, (False,) * 3, 8, 2.0)
+    from solver.boundary_map import BoundaryMaps
+
+    m = BoundaryMaps(KernelSet("cubic"), 8, 2.0, box=(*BOX, False, (False,) * 3))
     m.enable_drag(2.0)
     s = 0.01  # spacing; h = 2 s
     lattice = wall_map._lattice_drag("cubic", 2.0, 2.0) / s**2  # its sum in units of s
 
     @ti.kernel
     def drag(x: ti.math.vec3) -> ti.f32:
-        return m.drag(x, 2 * s)
+        return m.drag(x, 2 * s)[1, 1]
 
     assert drag(ti.math.vec3(0.5, s / 2, 0.5)) == pytest.approx(lattice, rel=1e-3)
     assert drag(ti.math.vec3(0.5, 0.5, 0.5)) == 0.0

@@ -34,3 +34,11 @@ def test_stickiness_follows_alpha():
     travel = result.details["travel_m"]
     assert travel["0.2"] < travel["0.5"] < travel["0.8"], travel
     assert result.details["airborne_at"]["0.2"] == 0
+
+
+@pytest.mark.slow
+def test_stickiness_follows_alpha_on_map_colliders():
+    result = flow.stickiness_map(quick=True, arch="cpu")
+    travel = result.details["travel_m"]
+    assert travel["0.2"] < travel["0.5"] < travel["0.8"], travel
+    assert result.details["airborne_at"]["0.2"] == 0

@@ -37,3 +37,10 @@ def test_a_remnant_whose_support_melts_falls_rigid_and_rests_on_the_plate():
     result = walls.falling_remnant(quick=True, arch="cpu")
     assert result.passed, result.details
     assert result.details["phase_change"]["melted"] > 100  # the support did melt
+
+
+def test_a_mesh_bowl_as_a_volume_map_holds_its_water():
+    result = walls.bowl_map(quick=True, arch="cpu")
+    assert result.passed, result.details
+    assert result.details["boundary_particles"] == 0  # the bowl is its map alone
+    assert result.details["lowest_y"] >= result.details["bowl_bottom_inside_y"]
