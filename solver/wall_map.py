@@ -17,8 +17,9 @@ with the vector integrals. This is exact for the box at any size and position (a
 corner too), needs no grid over the walls and no memory per wall area. The tables depend on the
 kernel family alone (h scales out: Φ is dimensionless, G ∝ 1/h), from a midpoint quadrature of
 LATTICE³ cells over the support's cube and suffix sums; they are cached under
-$TALLOW_CACHE_DIR/wall_maps by family, lattice and version. Colliders are still particles (curved
-and mesh shapes need a sampled map). The surface sits `surface_offset` beyond the face.
+$TALLOW_CACHE_DIR/wall_maps by family, lattice and version. The surface sits `surface_offset`
+beyond the face. Map colliders (collider_map.py) reuse the half-space table and the offset, and
+boundary_map.py sums both kinds for the terms.
 
 The walls are static and insulated: they give pressure (both schemes), contact and, with a
 viscosity term, Morris et al.'s no-slip drag at the face (`drag`, a per-face table); no heat, and

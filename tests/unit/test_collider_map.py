@@ -67,7 +67,7 @@ CORNER = ([-0.01, 0.11, -0.005], [0.005, 0.105, 0.01], [0.31, -0.005, 0.29])
 def test_map_matches_an_independent_quadrature(cpu, family):
     """Exact on a flat face (the plane part is the table's); at an edge or a corner the map reads
     low by up to 0.6 % / 1.5 % of the full support (the indicator's ramp, one quadrature cell wide,
-    under-counts the cells an edge cuts; twice the nodes per h halve it at 4x the memory)."""
+    under-counts the cells an edge cuts)."""
     probe = _probe(_maps(family, _box()))
     for points, tol in ((FLAT, 3e-4), (EDGE, 6.5e-3), (CORNER, 1.5e-2)):
         for x in points:
