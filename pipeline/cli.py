@@ -160,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--sizes",
         default="28k,28k-ghost,101k,28k-dfsph,101k-dfsph",
-        help="dam-break runs: 28k, 28k-ghost, 101k (WCSPH), 28k-dfsph, 101k-dfsph, 28k-dfsph-map, 101k-dfsph-map (walls as a map)",
+        help="dam-break runs: 28k, 28k-ghost, 101k (WCSPH), 28k-dfsph, 101k-dfsph; 28k-ghost-map, 28k-dfsph-map, 101k-dfsph-map (walls as a map)",
     )
     b.add_argument("--peer", choices=["none", "splishsplash"], default="none")
     b.add_argument(

@@ -106,7 +106,9 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     mixed = Role.CHANGES_H in roles
     kernels = KernelSet(sol.kernel, mixed=mixed)
     d = spec.domain
-    box = (dmin, dmax, d.open_top, d.periodic) if d.walls == "map" and closed_faces(d.open_top, d.periodic) else None
+    box = None
+    if d.walls == "map" and closed_faces(d.open_top, d.periodic):  # the walls take the ghost term's α
+        box = (dmin, dmax, d.open_top, d.periodic, spec.terms.ghost.friction if spec.terms.ghost is not None else 0.0)
     map_colliders = [
         (c.shape, layout.collider_meshes.get(k), _map_friction(spec, c))
         for k, c in enumerate(spec.colliders)

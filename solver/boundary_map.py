@@ -2,8 +2,8 @@
 (`[domain] walls = "map"`, wall_map.py, in closed form) and the map colliders (`boundary = "map"`
 on a collider, collider_map.py, sampled on a grid). The terms that see walls read this one object
 (`ctx.walls`): Φ and G per particle from the density pass (`phi`, `grad`), the no-slip drag as a
-tensor (`drag`, with each collider's friction α), contact (`push_out`) and `solid` (air ghosts
-do not fall inside a wall).
+tensor (`drag`) and XSPH's share (`ghost_share`), each with the boundary's friction α, contact
+(`push_out`) and `solid` (air ghosts do not fall inside a wall).
 
 Where a map collider overlaps the box's walls or another map collider the overlap counts twice.
 """
@@ -19,13 +19,16 @@ from .wall_map import BoxWallMap, cached_tables, calibrated_drag_table, surface_
 @ti.data_oriented
 class BoundaryMaps:
     def __init__(self, kernels, capacity: int, support_factor: float, box=None, colliders=(), h: float = 0.0):
-        """`box`: (lo, hi, open_top, periodic) of the domain's walls, or None; `colliders`: (shape,
-        mesh, friction α) of every map collider, built for the kernel support h."""
+        """`box`: (lo, hi, open_top, periodic, friction α) of the domain's walls, or None;
+        `colliders`: (shape, mesh, friction α) of every map collider, built for the kernel support h."""
         self.family = kernels.family
         self.support_factor = float(support_factor)
         self.tables = cached_tables(kernels)
         self.offset = surface_offset(kernels, self.tables, support_factor)
-        self.box = BoxWallMap(*box, self.tables, self.offset) if box is not None else None
+        self.box = None
+        if box is not None:
+            lo, hi, open_top, periodic, *friction = box
+            self.box = BoxWallMap(lo, hi, open_top, periodic, self.tables, self.offset, *friction)
         self.colliders = (
             ColliderMaps(kernels, list(colliders), h, self.offset, self.tables["half"]) if colliders else None
         )
@@ -70,13 +73,23 @@ class BoundaryMaps:
 
     @ti.func
     def drag(self, x: ti.math.vec3, h: ti.f32) -> ti.math.mat3:
-        """K ≤ 0 as a tensor: the boundaries' ∫ β r·∇W / (r² + ε h²) dy at x, each collider's
-        tangential part scaled by (1 − α); the domain walls are no-slip (α = 0)."""
+        """K ≤ 0 as a tensor: the boundaries' ∫ β r·∇W / (r² + ε h²) dy at x, each one's tangential
+        part scaled by (1 − α)."""
         out = ti.math.mat3(0.0)
         if ti.static(self.has_box):
-            out += self.box.drag(x, h) * ti.Matrix.identity(ti.f32, 3)
+            out += self.box.drag(x, h)
         if ti.static(self.has_colliders):
             out += self.colliders.drag(x, h)
+        return out
+
+    @ti.func
+    def ghost_share(self, x: ti.math.vec3, h: ti.f32) -> ti.math.mat3:
+        """Σ Φ ((1 − α)(I − n nᵀ) + n nᵀ) over the boundaries: XSPH's solid-neighbour share (xsph.py)."""
+        out = ti.math.mat3(0.0)
+        if ti.static(self.has_box):
+            out += self.box.ghost_share(x, h)
+        if ti.static(self.has_colliders):
+            out += self.colliders.ghost_share(x)
         return out
 
     @ti.func

@@ -22,8 +22,9 @@ beyond the face. Map colliders (collider_map.py) reuse the half-space table and 
 boundary_map.py sums both kinds for the terms.
 
 The walls are static and insulated: they give pressure (both schemes), contact and, with a
-viscosity term, Morris et al.'s no-slip drag at the face (`drag`, a per-face table); no heat, and
-XSPH and the ghost term see no wall neighbour (no ghost friction α: map walls are no-slip).
+viscosity term, Morris et al.'s no-slip drag at the face (`drag`, a per-face table); no heat.
+With the ghost term, its friction α of eq. 16 splits the drag (tangential (1 − α)) and the walls
+take their share of XSPH's ghost sum (`ghost_share`), as wall particles do.
 """
 
 import os
@@ -196,7 +197,7 @@ class BoxWallMap:
     """The domain box's walls as a map: `sample(x, h)` gives (Φ, G) at a particle, `drag` the
     no-slip drag, `push_out` the contact, `solid` whether a point lies beyond a closed face."""
 
-    def __init__(self, lo, hi, open_top: bool, periodic, tables: dict, offset: float):
+    def __init__(self, lo, hi, open_top: bool, periodic, tables: dict, offset: float, friction: float = 0.0):
         faces = closed_faces(open_top, periodic)
         self.faces = tuple((axis, side, float(hi[axis] if side > 0 else lo[axis])) for axis, side in faces)
         # (face index, axis, side) of every edge's two and every corner's three faces
@@ -206,6 +207,7 @@ class BoxWallMap:
             (p, q, r) for p in idx for q in idx for r in idx if p[0] < q[0] < r[0] and len({p[1], q[1], r[1]}) == 3
         )
         self.offset = offset
+        self.friction = float(friction)  # eq. 16's α of the walls (the ghost term's; 0: no-slip)
         self.half = ti.Vector.field(2, ti.f32, tables["half"].shape[0])
         self.quarter = ti.Vector.field(3, ti.f32, tables["quarter"].shape[:2])
         self.octant = ti.Vector.field(4, ti.f32, tables["octant"].shape[:3])
@@ -271,15 +273,34 @@ class BoxWallMap:
         return phi, grad / h
 
     @ti.func
-    def drag(self, x: ti.math.vec3, h: ti.f32) -> ti.f32:
-        """Σ_faces K(u_f) / h²: the walls' ∫ β r·∇W / (r² + ε h²) dy at x (negative: it brakes).
-        Face by face: at an edge the two faces' overlap counts twice (a small region, and drag)."""
-        k = 0.0
+    def _split(self, axis: ti.template()) -> ti.math.mat3:
+        """(1 − α)(I − e eᵀ) + e eᵀ for the face normal e along `axis`: eq. 16's friction α on the
+        tangential part, the normal part whole."""
+        out = (1.0 - self.friction) * ti.Matrix.identity(ti.f32, 3)
+        out[axis, axis] = 1.0
+        return out
+
+    @ti.func
+    def drag(self, x: ti.math.vec3, h: ti.f32) -> ti.math.mat3:
+        """Σ_faces K(u_f) / h² split by α: the walls' ∫ β r·∇W / (r² + ε h²) dy at x (negative: it
+        brakes). Face by face: at an edge the two faces' overlap counts twice (a small region, and drag)."""
+        out = ti.math.mat3(0.0)
         for f in ti.static(self.faces):
             u = f[1] * (f[2] - x[f[0]]) / h
             if u < 1.0:
-                k += table_lerp(self.drag_table, u)
-        return k / (h * h)
+                out += table_lerp(self.drag_table, u) / (h * h) * self._split(f[0])
+        return out
+
+    @ti.func
+    def ghost_share(self, x: ti.math.vec3, h: ti.f32) -> ti.math.mat3:
+        """Σ_faces Φ_f split by α: the walls' share of XSPH's solid-neighbour sum with eq. 16's ghost
+        velocity α v_T (collider_map.py ghost_share), face by face as the drag."""
+        out = ti.math.mat3(0.0)
+        for f in ti.static(self.faces):
+            u = f[1] * (f[2] - x[f[0]]) / h + self.offset
+            if u < 1.0:
+                out += table_lerp(self.half, u)[0] * self._split(f[0])
+        return out
 
     @ti.func
     def push_out(self, x: ti.math.vec3, v: ti.math.vec3):

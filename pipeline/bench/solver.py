@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 SIZES = {
     "28k": ("dambreak_28k.toml", 1.0),
     "28k-ghost": ("dambreak_28k_ghost.toml", 1.0),
+    "28k-ghost-map": ("dambreak_28k_ghost_map.toml", 1.0),  # free-slip map walls (the ghost term's α = 1)
     "101k": ("dambreak_101k.toml", 0.25),
     "28k-dfsph": ("dambreak_28k_dfsph.toml", 1.0),
     "101k-dfsph": ("dambreak_101k_dfsph.toml", 0.25),

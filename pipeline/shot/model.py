@@ -159,7 +159,7 @@ class DomainSpec(Spec):
     min: Vec3
     max: Vec3
     # the domain faces: boundary particles, a closed-form map of the box (no particles: insulated
-    # walls that give pressure, contact and a no-slip drag, solver/wall_map.py) or none
+    # walls that give pressure, contact and the viscous drag, solver/wall_map.py) or none
     walls: Literal["particles", "map", "none"] = "particles"
     open_top: bool = True
     periodic: tuple[bool, bool, bool] = (False, False, False)  # periodic axes have no walls

@@ -5,8 +5,8 @@
 over liquid and solid neighbours when the ghost term is on, a solid neighbour contributing its
 ghost velocity (eq. 16, the seed's stickiness control); without ghost velocities the sum runs over
 liquid neighbours only (a static wall's zero velocity would act as a no-slip drag every substep).
-Map colliders (solver/collider_map.py) enter as their integral, (ρ0/ρ_i) Σ_c Φ_c (v_ghost − v_i)
-with v_ghost = α v_T,i; the domain's map walls do not (they are no-slip by the viscous drag).
+Map boundaries (the domain's map walls, map colliders: solver/boundary_map.py) enter as their
+integral, (ρ0/ρ_i) Σ_c Φ_c (v_ghost − v_i) with v_ghost = α v_T,i.
 Reads: velocity, mass, density. Writes: velocity.
 """
 
@@ -36,7 +36,7 @@ class Xsph(Term):
         self.epsilon = float(params.epsilon)
         self.ghost_velocity = ghost_velocity
         self.has_ghost = ghost_velocity is not None
-        self.has_collider_map = self.has_ghost and ctx.has_wall_map and ctx.walls.has_colliders
+        self.has_map_share = self.has_ghost and ctx.has_wall_map
 
     @ti.kernel
     def smooth(self):
@@ -53,9 +53,9 @@ class Xsph(Term):
                         dv += s.mass[j] / s.density[j] * (s.velocity[j] - vi) * w
                     elif ti.static(self.has_ghost):
                         dv += self.tables.ghost_mass(i) / s.density[i] * (self.ghost_velocity[j] - vi) * w
-                if ti.static(self.has_collider_map):
+                if ti.static(self.has_map_share):
                     rho0 = self.tables.rest_density[s.object[i]]
-                    dv -= rho0 / s.density[i] * (self.ctx.walls.colliders.ghost_share(s.position[i]) @ vi)
+                    dv -= rho0 / s.density[i] * (self.ctx.walls.ghost_share(s.position[i], s.h[i]) @ vi)
             s.xsph_velocity[i] = vi + self.epsilon * dv
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:

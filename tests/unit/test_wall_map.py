@@ -168,8 +168,25 @@ def test_map_drag_matches_the_wall_lattice_at_the_first_layer(cpu):
 
     @ti.kernel
     def drag(x: ti.math.vec3) -> ti.f32:
-        return m.drag(x, 2 * s)[1, 1]
+        return m.drag(x, 2 * s)[1, 1]  # the floor's normal: α = 0 here, and whole at any α
 
     assert drag(ti.math.vec3(0.5, s / 2, 0.5)) == pytest.approx(lattice, rel=1e-3)
     assert drag(ti.math.vec3(0.5, 0.5, 0.5)) == 0.0
     assert drag(ti.math.vec3(0.5, 1.5 * s, 0.5)) > drag(ti.math.vec3(0.5, s / 2, 0.5))  # weaker further in (negative)
+
+
+def test_the_ghost_terms_friction_splits_the_walls_drag_and_xsph_share(cpu):
+    """With α = 1 (free slip) a face keeps only its normal part, in the drag and in XSPH's share."""
+    from solver.boundary_map import BoundaryMaps
+
+    m = BoundaryMaps(KernelSet("cubic"), 8, 2.0, box=(*BOX, False, (False,) * 3, 1.0))
+    m.enable_drag(2.0)
+
+    @ti.kernel
+    def both(x: ti.math.vec3) -> ti.types.matrix(2, 3, ti.f32):
+        d, g = m.drag(x, 0.02), m.ghost_share(x, 0.02)
+        return ti.Matrix([[d[0, 0], d[1, 1], d[2, 2]], [g[0, 0], g[1, 1], g[2, 2]]])
+
+    out = both(ti.math.vec3(0.5, 0.005, 0.5)).to_numpy()  # over the floor, away from the side walls
+    assert out[0, 1] < 0.0 and out[0, 0] == 0.0 and out[0, 2] == 0.0
+    assert out[1, 1] > 0.1 and out[1, 0] == 0.0 and out[1, 2] == 0.0
