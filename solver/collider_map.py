@@ -238,19 +238,31 @@ class ColliderMaps:
         return inside, out
 
     @ti.func
+    def _unpack(self, ch):
+        """(Φ, G, n) of one collider from its interpolated channels: the stored rest plus the plane
+        part at the interpolated φ, along the unit normal."""
+        n = ti.math.vec3(ch[5], ch[6], ch[7])
+        n = n / ti.max(n.norm(), 1e-12)
+        t = table_lerp(self.half, ch[4] / self.h + self.offset)
+        return ch[0] + t[0], ti.math.vec3(ch[1], ch[2], ch[3]) - n * (t[1] / self.h), n
+
+    @ti.func
+    def _split(self, n: ti.math.vec3, alpha: ti.template()) -> ti.math.mat3:
+        """(1 − α)(I − n nᵀ) + n nᵀ: eq. 16's friction on the tangential part, the normal part whole."""
+        nn = n.outer_product(n)
+        return (1.0 - alpha) * (ti.Matrix.identity(ti.f32, 3) - nn) + nn
+
+    @ti.func
     def sample(self, x: ti.math.vec3):
-        """(Φ, G) of all map colliders at x: each the plane part at the interpolated φ and n, plus
-        the interpolated rest."""
+        """(Φ, G) of all map colliders at x."""
         phi = 0.0
         grad = ti.math.vec3(0.0)
         for c in ti.static(range(len(self.specs))):
             inside, ch = self._channels(c, x)
             if inside:
-                n = ti.math.vec3(ch[5], ch[6], ch[7])
-                n = n / ti.max(n.norm(), 1e-12)
-                t = table_lerp(self.half, ch[4] / self.h + self.offset)
-                phi += ch[0] + t[0]
-                grad += ti.math.vec3(ch[1], ch[2], ch[3]) - n * (t[1] / self.h)
+                p, g, _ = self._unpack(ch)
+                phi += p
+                grad += g
         return phi, grad
 
     @ti.func
@@ -262,15 +274,8 @@ class ColliderMaps:
             inside, ch = self._channels(c, x)
             u = ch[4] / h
             if inside and u < 1.0:
-                n = ti.math.vec3(ch[5], ch[6], ch[7])
-                n = n / ti.max(n.norm(), 1e-12)
-                nn = n.outer_product(n)
-                alpha = ti.static(self.specs[c][4])
-                out += (
-                    table_lerp(self.drag_table, u)
-                    / (h * h)
-                    * ((1.0 - alpha) * (ti.Matrix.identity(ti.f32, 3) - nn) + nn)
-                )
+                _, _, n = self._unpack(ch)
+                out += table_lerp(self.drag_table, u) / (h * h) * self._split(n, ti.static(self.specs[c][4]))
         return out
 
     @ti.func
@@ -282,12 +287,8 @@ class ColliderMaps:
         for c in ti.static(range(len(self.specs))):
             inside, ch = self._channels(c, x)
             if inside:
-                n = ti.math.vec3(ch[5], ch[6], ch[7])
-                n = n / ti.max(n.norm(), 1e-12)
-                t = table_lerp(self.half, ch[4] / self.h + self.offset)
-                nn = n.outer_product(n)
-                alpha = ti.static(self.specs[c][4])
-                out += (ch[0] + t[0]) * ((1.0 - alpha) * (ti.Matrix.identity(ti.f32, 3) - nn) + nn)
+                p, _, n = self._unpack(ch)
+                out += p * self._split(n, ti.static(self.specs[c][4]))
         return out
 
     @ti.func
@@ -307,8 +308,7 @@ class ColliderMaps:
         for c in ti.static(range(len(self.specs))):
             inside, ch = self._channels(c, x)
             if inside and ch[4] < 0.0:
-                n = ti.math.vec3(ch[5], ch[6], ch[7])
-                n = n / ti.max(n.norm(), 1e-12)
+                _, _, n = self._unpack(ch)
                 x -= ch[4] * n
                 vn = v.dot(n)
                 if vn < 0.0:

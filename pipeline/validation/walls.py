@@ -262,9 +262,9 @@ def falling_remnant(quick: bool, arch: str) -> CaseResult:
 
 # ---------------------------------------------------------------- a mesh bowl as a volume map
 BOWL_RADIUS = 0.05  # outer radius of the hemispherical bowl (m)
-BOWL_WALL = 0.012  # its wall's thickness: 1.5 kernel supports at the full size's 4 mm
+BOWL_WALL = 0.012  # its wall's thickness: 1.5 kernel supports at the quick size (h = 8 mm), 3 at the full
 BOWL_CENTRE = (0.0, 0.07, 0.0)  # the hemisphere's centre: the rim's height
-BOWL_COMPRESSION = 0.0025  # mean compression at the end (the particle bowl's: 0.12 %)
+BOWL_COMPRESSION = 0.0025  # mean compression at the end (the particle bowl's: 0.12 % quick, 0.18 % full)
 BOWL_SHOT = """
 [shot]
 name = "bowl_map"

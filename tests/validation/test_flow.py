@@ -29,16 +29,9 @@ def test_poiseuille_reference_series():
 
 
 @pytest.mark.slow
-def test_stickiness_follows_alpha():
-    result = flow.stickiness(quick=True, arch="cpu")
-    travel = result.details["travel_m"]
-    assert travel["0.2"] < travel["0.5"] < travel["0.8"], travel
-    assert result.details["airborne_at"]["0.2"] == 0
-
-
-@pytest.mark.slow
-def test_stickiness_follows_alpha_on_map_colliders():
-    result = flow.stickiness_map(quick=True, arch="cpu")
+@pytest.mark.parametrize("boundary", ["particles", "map"])
+def test_stickiness_follows_alpha(boundary):
+    result = flow.stickiness(quick=True, arch="cpu", boundary=boundary)
     travel = result.details["travel_m"]
     assert travel["0.2"] < travel["0.5"] < travel["0.8"], travel
     assert result.details["airborne_at"]["0.2"] == 0
