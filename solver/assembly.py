@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.constants import ZERO_CELSIUS
 from pipeline.shot import LoadedShot
 
 from . import runtime
@@ -110,7 +111,13 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     if d.walls == "map" and closed_faces(d.open_top, d.periodic):  # the walls take the ghost term's α
         box = (dmin, dmax, d.open_top, d.periodic, spec.terms.ghost.friction if spec.terms.ghost is not None else 0.0)
     map_colliders = [
-        (c.shape, layout.collider_meshes.get(k), _map_friction(spec, c))
+        (
+            c.shape,
+            layout.collider_meshes.get(k),
+            _map_friction(spec, c),
+            c.conductivity if c.conductivity is not None and spec.terms.conduction is not None else 0.0,
+            c.temperature_c + ZERO_CELSIUS,
+        )
         for k, c in enumerate(spec.colliders)
         if c.boundary == "map"
     ]

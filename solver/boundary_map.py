@@ -20,7 +20,8 @@ from .wall_map import BoxWallMap, cached_tables, calibrated_drag_table, surface_
 class BoundaryMaps:
     def __init__(self, kernels, capacity: int, support_factor: float, box=None, colliders=(), h: float = 0.0):
         """`box`: (lo, hi, open_top, periodic, friction α) of the domain's walls, or None;
-        `colliders`: (shape, mesh, friction α) of every map collider, built for the kernel support h."""
+        `colliders`: (shape, mesh, friction α, conductivity or 0, temperature K) of every map
+        collider, built for the kernel support h."""
         self.family = kernels.family
         self.support_factor = float(support_factor)
         self.tables = cached_tables(kernels)
@@ -57,6 +58,13 @@ class BoundaryMaps:
             if part is not None:
                 part.drag_table = self.drag_table
         self.has_drag = True
+
+    def enable_conduction(self) -> None:
+        """The colliders' conduction table, for the conduction term: the drag's integral without
+        β (β ≡ 1), scaled to a wall lattice's first layer in the same way."""
+        table = calibrated_drag_table(self.family, self.tables, self.support_factor, 1.0)
+        self.colliders.heat_table = ti.field(ti.f32, len(table))
+        self.colliders.heat_table.from_numpy(table)
 
     @ti.func
     def sample(self, x: ti.math.vec3, h: ti.f32):

@@ -19,9 +19,10 @@ A map is built for one kernel support h (the layout's): a shot whose terms chang
 keeps particle colliders. Maps are cached under $TALLOW_CACHE_DIR/collider_maps by a hash of the
 shape (and mesh), h, the kernel family, the surface offset and the resolution.
 
-Map colliders give pressure (both schemes), contact, and with a viscosity term the wall drag with
-the collider's friction α of seed eq. 16 (tangential (1 − α), normal whole); they exchange no heat,
-cast no shadow for radiation, take no adhesion (the shot loader refuses those).
+Map colliders give pressure (both schemes), contact, with a viscosity term the wall drag with the
+collider's friction α of seed eq. 16 (tangential (1 − α), normal whole), and with a conductivity
+the conduction at the collider's fixed temperature (`heat_integral`); they cast no shadow for
+radiation and take no adhesion (the shot loader refuses those).
 """
 
 import hashlib
@@ -193,24 +194,34 @@ def cached_map(kernels, shape, mesh, h: float, offset: float) -> tuple[MapGrid, 
     return grid, data
 
 
+def surface_samples(shape, mesh, spacing: float) -> np.ndarray:
+    """One lattice layer of the collider just inside its surface: what casts its shadow for
+    radiation (visibility.py), as the outer layer of a particle shell would."""
+    return seeding.sample_shell(shape, spacing, spacing, mesh)
+
+
 @ti.data_oriented
 class ColliderMaps:
     """Every map collider's grid in one field; `sample`, `distance` and `push_out` visit each
     collider whose grid holds x (a loop unrolled at compile time over the shot's map colliders)."""
 
     def __init__(self, kernels, colliders: list, h: float, offset: float, half: np.ndarray):
-        """`colliders`: (shape, mesh, friction α) of each map collider; `half` the half-space
-        table (wall_map.py) of the plane part."""
+        """`colliders`: (shape, mesh, friction α, conductivity or 0, temperature K) of each map
+        collider; `half` the half-space table (wall_map.py) of the plane part."""
         blocks, specs, self.grids = [], [], []
+        self.heat = []  # (collider, conductivity, temperature K) of the conductive ones
         base = 0
-        for shape, mesh, friction in colliders:
+        for shape, mesh, friction, conductivity, temperature in colliders:
             grid, data = cached_map(kernels, shape, mesh, h, offset)
             blocks.append(data.reshape(-1, 8))
             specs.append((base, grid.origin, 1.0 / grid.cell, grid.dims, float(friction)))
+            if conductivity > 0.0:
+                self.heat.append((len(specs) - 1, float(conductivity), float(temperature)))
             self.grids.append(grid)
             base += len(blocks[-1])
         self.specs = tuple(specs)
         self.drag_table = None  # the walls' drag table (boundary_map.py enable_drag), shared
+        self.heat_table = None  # ∫ F without β (boundary_map.py enable_conduction)
         self.data = ti.Vector.field(8, ti.f32, base)
         self.data.from_numpy(np.concatenate(blocks))
         self.half = ti.Vector.field(2, ti.f32, len(half))
@@ -276,6 +287,17 @@ class ColliderMaps:
             if inside and u < 1.0:
                 _, _, n = self._unpack(ch)
                 out += table_lerp(self.drag_table, u) / (h * h) * self._split(n, ti.static(self.specs[c][4]))
+        return out
+
+    @ti.func
+    def heat_integral(self, c: ti.template(), x: ti.math.vec3, h: ti.f32) -> ti.f32:
+        """∫_C r·∇W / (r² + η² h²) dy over collider c at x (≤ 0): Σ_j V_j F_ij of conduction's pair
+        sum over the collider's particles (conduction.py), from φ_c as the drag's, without β."""
+        out = 0.0
+        inside, ch = self._channels(c, x)
+        u = ch[4] / h
+        if inside and u < 1.0:
+            out = table_lerp(self.heat_table, u) / (h * h)
         return out
 
     @ti.func

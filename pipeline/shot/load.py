@@ -384,20 +384,19 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
 
 
 def _check_map_colliders(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
-    """A map collider (solver/collider_map.py) is built for one kernel support, exchanges no heat,
-    casts no shadow and takes no adhesion: a shot that needs one of those keeps it as particles."""
+    """A map collider (solver/collider_map.py) is built for one kernel support, conducts with the
+    tables' η = 0.1 only and takes no adhesion: a shot that needs one of those keeps it as particles."""
     t = spec.terms
     needs = [
         (t.splitting is not None, "[terms.splitting] (it changes the kernel support a map is built for)"),
-        (t.radiation is not None, "[terms.radiation] (a map collider casts no shadow)"),
         (t.adhesion is not None, "[terms.adhesion] (a map collider takes no adhesion)"),
     ]
     for k, col in enumerate(spec.colliders):
         if col.boundary != "map":
             continue
         reasons = [why for on, why in needs if on]
-        if col.conductivity is not None and t.conduction is not None:
-            reasons.append(f"colliders[{k}].conductivity with [terms.conduction] (a map collider exchanges no heat)")
+        if col.conductivity is not None and t.conduction is not None and t.conduction.eta != 0.1:
+            reasons.append("terms.conduction.eta other than 0.1 (a map's conduction table has η = 0.1)")
         if reasons:
             problems.append(
                 ShotProblem(

@@ -155,9 +155,12 @@ def stefan_lambda(st: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def stefan_shot(dx: float, length: float, latent_heat: bool = True) -> str:
+def stefan_shot(dx: float, length: float, latent_heat: bool = True, boundary: str = "particles") -> str:
     cross = 6 * dx  # periodic y, z: three kernel supports
     wall = 3 * dx
+    # a map does not wrap across the periodic axes: the map face reaches a support beyond them
+    # (the particles stay in the domain, so they see an unbounded face)
+    over = 2 * dx if boundary == "map" else 0.0
     # the wall's face sits a hair below x = 0: seeding drops object particles within half a
     # spacing of a collider, and the first layer (x = dx/2) must stay
     return f"""
@@ -178,9 +181,10 @@ temperature_c = 55.0
 phase = "solid"
 [[colliders]]
 name = "hot_face"
-shape = {{ type = "box", min = [{-wall}, 0.0, 0.0], max = [{-1e-3 * dx}, {cross}, {cross}] }}
+shape = {{ type = "box", min = [{-wall}, {-over}, {-over}], max = [{-1e-3 * dx}, {cross + over}, {cross + over}] }}
 temperature_c = 80.0
 conductivity = 0.21
+boundary = "{boundary}"
 [solver]
 kernel = "cubic"
 gravity = [0.0, 0.0, 0.0]
@@ -194,7 +198,9 @@ evaporate = false
 """
 
 
-def stefan(quick: bool, arch: str, latent_heat: bool = True, spacing: float | None = None) -> CaseResult:
+def stefan(
+    quick: bool, arch: str, latent_heat: bool = True, spacing: float | None = None, boundary: str = "particles"
+) -> CaseResult:
     """Paraffin melting from a face held at 80 °C: front s(t) = 2λ√(α t) within 3 % at 60 s and 600 s."""
     k, rho, c, lat, tm, tw = 0.21, 900.0, 2500.0, 2.0e5, 55.0, 80.0
     alpha = k / (rho * c)
@@ -205,12 +211,13 @@ def stefan(quick: bool, arch: str, latent_heat: bool = True, spacing: float | No
     length = 2 * lam * math.sqrt(alpha * times[-1]) * 1.3
     length = math.ceil(length / dx) * dx
     t0 = time.perf_counter()
-    sim = _simulation(stefan_shot(dx, length, latent_heat), arch)
+    sim = _simulation(stefan_shot(dx, length, latent_heat, boundary), arch)
     cross = (6 * dx) ** 2
     # boundary particles impose T_w at their own positions (as ghost nodes of a finite-difference
     # grid do): the held face is the plane of the wall's first particle layer, x_face = −dx/2;
-    # the material starts at x = 0, so the front from the face is the melted thickness plus |x_face|
-    x_face = float(sim.state.position.to_numpy()[: sim.state.n_boundary, 0].max())
+    # the material starts at x = 0, so the front from the face is the melted thickness plus |x_face|;
+    # a map face (collider_map.py) is scaled to that lattice's first layer, so it is held there too
+    x_face = -dx / 2 if boundary == "map" else float(sim.state.position.to_numpy()[: sim.state.n_boundary, 0].max())
     fronts, errors = {}, {}
     for t in times:
         sim.advance_to(t, 2)
@@ -224,7 +231,7 @@ def stefan(quick: bool, arch: str, latent_heat: bool = True, spacing: float | No
         errors[f"t={t:g}"] = (s - ref) / ref
     err = max(abs(v) for v in errors.values())
     return CaseResult(
-        "stefan" if latent_heat else "stefan_no_latent",
+        ("stefan" if latent_heat else "stefan_no_latent") + ("_map" if boundary == "map" else ""),
         "max |s − s_exact| / s_exact at 60 s, 600 s",
         err,
         0.03,
@@ -241,6 +248,16 @@ def stefan(quick: bool, arch: str, latent_heat: bool = True, spacing: float | No
             "face_x_mm": x_face * 1e3,
         },
     )
+
+
+def stefan_map(quick: bool, arch: str) -> CaseResult:
+    """The Stefan melt with the held face a volume map (no collider particles): front within 3 % at 60 s and 600 s."""
+    return stefan(quick, arch, boundary="map")
+
+
+def point_source_map(quick: bool, arch: str) -> CaseResult:
+    """Point-source irradiance with the screen a volume map (its surface samples cast the shadow): as point_source."""
+    return point_source(quick, arch, boundary="map")
 
 
 # ---------------------------------------------------------------- lumped radiative cooling
@@ -323,7 +340,7 @@ ambient_c = {t_inf_k - CELSIUS}
 
 
 # ---------------------------------------------------------------- point-source irradiance
-def point_source(quick: bool, arch: str, resolution: int | None = None) -> CaseResult:
+def point_source(quick: bool, arch: str, resolution: int | None = None, boundary: str = "particles") -> CaseResult:
     """Point-source irradiance a·E·A on lit face particles within 2 %; zero in an occluder's shadow.
 
     A plate facing a point source, half of it behind a screen: lit front particles absorb
@@ -352,6 +369,7 @@ phase = "solid"
 name = "screen"
 shape = {{ type = "box", min = [{-w}, {-w}, {z_screen}], max = [{-s}, {w}, {z_screen + 2 * s}] }}
 layers = 2
+boundary = "{boundary}"
 [[heat_sources]]
 name = "bulb"
 position = [0.0, 0.0, 0.0]
@@ -397,7 +415,7 @@ resolution = {resolution or (256 if quick else 512)}
         lit.sum() > 10 and dark.sum() > 10 and err <= 0.02 and dark_q == 0.0 and behind_q == 0.0 and area_err <= 0.01
     )
     return CaseResult(
-        "point_source",
+        "point_source_map" if boundary == "map" else "point_source",
         "max |Q / (a E A) − 1| over lit face particles",
         err,
         0.02,

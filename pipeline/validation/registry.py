@@ -45,6 +45,8 @@ CASES: dict[str, Case] = {
     # colliders as volume maps instead of particles (solver/collider_map.py)
     "stickiness_map": Case(flow.stickiness_map, quick=True),
     "bowl_map": Case(walls.bowl_map, quick=True),
+    "stefan_map": Case(heat.stefan_map, quick=True),
+    "point_source_map": Case(heat.point_source_map, quick=True),
     # walls and rotation
     "film_flow": Case(walls.film_flow, quick=True),
     "spinning_blob": Case(walls.spinning_blob, quick=True),

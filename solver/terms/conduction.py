@@ -12,7 +12,10 @@ the pair power V_i V_j K_ij (T_i − T_j) F_ij is antisymmetric, so Σ m c T is 
 rounding (the enthalpy accumulates in float64). The seed's eq. 24 is the same operator with
 the viscosity Laplacian; this first-derivative form is the one that converges on disordered
 particles (Brookshaw 1985). Colliders with a `conductivity` exchange heat at their fixed
-temperature (a hot plate, a cold table); the others are insulated.
+temperature (a hot plate, a cold table); the others are insulated. A map collider
+(solver/collider_map.py) enters as the integral of F over it, Σ_j V_j F_ij = ∫_C F dy, from the
+table of the walls' drag without β (η = 0.1, the tables' softening), scaled to a lattice's first
+layer as the drag is.
 
 Reads: position, mass, density, h, temperature, object. Writes: heat_rate.
 Stable step: dt ≤ f ρ c h² / k (f = solver.thermal_factor, h the finest spacing).
@@ -71,6 +74,11 @@ class Conduction(Term):
         self.calibration = 1.0 / lattice_laplacian_factor(ctx.kernels.family, ctx.solver.support_factor, params.eta)
         rows = self.budget.tables.rows
         self.limit = conduction_limit(rows, ctx.solver.thermal_factor, ctx.min_spacing)
+        # map colliders with a conductivity (solver/collider_map.py): their share of the pair sum
+        self.map_heat = ()
+        if ctx.has_wall_map and ctx.walls.has_colliders and ctx.walls.colliders.heat:
+            ctx.walls.enable_conduction()
+            self.map_heat = tuple(ctx.walls.colliders.heat)
 
     @ti.kernel
     def conduct(self):
@@ -93,6 +101,11 @@ class Conduction(Term):
                     kij = 4.0 * ki * kj / (ki + kj) * self.calibration
                     vj = s.mass[j] / s.density[j]
                     q += (vi * vj) * kij * (ti_ - s.temperature[j]) * f
+            for c in ti.static(self.map_heat):  # Σ_j V_j F_ij over a map collider: its integral
+                if ki > 0.0:
+                    f = self.ctx.walls.colliders.heat_integral(c[0], s.position[i], s.h[i])
+                    kij = 4.0 * ki * c[1] / (ki + c[1]) * self.calibration
+                    q += vi * kij * (ti_ - c[2]) * f
             s.heat_rate[i] += q
 
     def begin_substep(self, dt: float):

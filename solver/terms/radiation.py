@@ -54,7 +54,13 @@ class Radiation(Term):
         src = ctx.shot.spec.heat_sources
         self.count = len(src)
         self.map = CubeDepthMap(
-            ctx.state, [h.position for h in src], params.resolution, params.splat, params.bias, params.max_splat_texels
+            ctx.state,
+            [h.position for h in src],
+            params.resolution,
+            params.splat,
+            params.bias,
+            params.max_splat_texels,
+            occluders=map_collider_occluders(ctx),
         )
         self.power = ti.field(ti.f32, self.count)
         self.radius = ti.field(ti.f32, self.count)
@@ -97,3 +103,19 @@ class Radiation(Term):
         self.surface.ensure()
         self.map.update()
         self.irradiate()
+
+
+def map_collider_occluders(ctx):
+    """(points, radii) of the map colliders' surfaces, which have no particles to cast their shadow;
+    None without map colliders."""
+    from ..collider_map import surface_samples
+
+    spec, layout = ctx.shot.spec, ctx.layout
+    points, radii = [], []
+    for k, col in enumerate(spec.colliders):
+        if col.boundary == "map":
+            s = col.spacing or layout.min_spacing
+            pts = surface_samples(col.shape, layout.collider_meshes.get(k), s)
+            points.append(pts)
+            radii.append(np.full(len(pts), s / 2))
+    return (np.concatenate(points), np.concatenate(radii)) if points else None

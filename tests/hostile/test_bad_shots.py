@@ -294,14 +294,14 @@ def test_object_entirely_inside_a_collider_is_refused(check):
     assert_refused(check(raw), "objects[0].shape", "not entirely inside colliders", "colliders[0] 'plate'")
 
 
-def test_a_map_collider_that_must_exchange_heat_or_cast_a_shadow_is_refused(check):
-    raw = base_shot()  # conduction with the plate's conductivity, and radiation
+def test_a_map_collider_is_refused_where_its_map_cannot_serve(check):
+    raw = base_shot()  # a conductive plate under radiation: a map serves both
     raw["colliders"][0]["boundary"] = "map"
-    assert_refused(check(raw), "colliders[0].boundary", '"particles"', "[terms.radiation]", "conductivity")
-    del raw["terms"]["radiation"], raw["terms"]["emission"], raw["heat_sources"]
-    del raw["colliders"][0]["conductivity"]
     status, err, _ = check(raw)
-    assert status == 0, err  # insulated and in the dark: a map is fine
+    assert status == 0, err
+    raw["terms"]["conduction"] = {"eta": 0.2}
+    raw["terms"]["adhesion"] = {}
+    assert_refused(check(raw), "colliders[0].boundary", '"particles"', "terms.conduction.eta", "[terms.adhesion]")
 
 
 def test_domain_walls_are_counted(check):

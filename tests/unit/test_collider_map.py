@@ -27,7 +27,7 @@ def _box(**extra):
 
 def _maps(family: str, shape, offset: float = 0.0):
     k = KernelSet(family)
-    return collider_map.ColliderMaps(k, [(shape, None, 0.0)], H, offset, wall_map.cached_tables(k)["half"])
+    return collider_map.ColliderMaps(k, [(shape, None, 0.0, 0.0, 293.15)], H, offset, wall_map.cached_tables(k)["half"])
 
 
 def _probe(m):
@@ -125,7 +125,7 @@ def test_friction_scales_only_the_tangential_drag(cpu):
     from solver.boundary_map import BoundaryMaps
 
     k = KernelSet("cubic")
-    maps = BoundaryMaps(k, 8, 2.0, colliders=[(_box(), None, 0.25)], h=H)
+    maps = BoundaryMaps(k, 8, 2.0, colliders=[(_box(), None, 0.25, 0.0, 293.15)], h=H)
     maps.enable_drag(2.0)
 
     @ti.kernel

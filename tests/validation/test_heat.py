@@ -39,8 +39,10 @@ def test_gaussian_conduction():
     assert r.passed
 
 
-def test_stefan_paraffin():
-    r = vh.stefan(True, "cpu")
+@pytest.mark.parametrize("boundary", ["particles", "map"])
+def test_stefan_paraffin(boundary):
+    """The held face as boundary particles or as a map collider's conduction integral."""
+    r = vh.stefan(True, "cpu", boundary=boundary)
     assert r.passed, r.details
     assert set(r.details["rel_errors"]) == {"t=60", "t=600"}
 
@@ -56,8 +58,10 @@ def test_radiative_cooling():
     assert r.passed, r.details
 
 
-def test_point_source_irradiance_and_shadow():
-    r = vh.point_source(True, "cpu")
+@pytest.mark.parametrize("boundary", ["particles", "map"])
+def test_point_source_irradiance_and_shadow(boundary):
+    """The screen as boundary particles or as a map collider (whose surface samples cast the shadow)."""
+    r = vh.point_source(True, "cpu", boundary=boundary)
     assert r.details["lit"] > 10 and r.details["shadowed"] > 10
     assert r.error <= 0.02, r.details
     assert r.details["max_shadowed_W"] == 0.0 and r.details["max_behind_face_W"] == 0.0
