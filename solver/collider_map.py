@@ -21,8 +21,9 @@ shape (and mesh), h, the kernel family, the surface offset and the resolution.
 
 Map colliders give pressure (both schemes), contact, with a viscosity term the wall drag with the
 collider's friction α of seed eq. 16 (tangential (1 − α), normal whole), and with a conductivity
-the conduction at the collider's fixed temperature (`heat_integral`); they cast no shadow for
-radiation and take no adhesion (the shot loader refuses those).
+the conduction at the collider's fixed temperature (`heat_integral`); for radiation their
+`surface_samples` cast the shadow. They take no adhesion (the shot loader refuses it), and a map
+does not wrap across periodic axes.
 """
 
 import hashlib
