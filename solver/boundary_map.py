@@ -3,7 +3,7 @@
 on a collider, collider_map.py, sampled on a grid). The terms that see walls read this one object
 (`ctx.walls`): Φ and G per particle from the density pass (`phi`, `grad`), the no-slip drag as a
 tensor (`drag`) and XSPH's share (`ghost_share`), each with the boundary's friction α, contact
-(`push_out`) and `solid` (air ghosts do not fall inside a wall).
+(`push_out`), adhesion (`adhesion`) and `solid` (air ghosts do not fall inside a wall).
 
 Where a map collider overlaps the box's walls or another map collider the overlap counts twice.
 """
@@ -13,7 +13,7 @@ import taichi as ti
 
 from . import seeding
 from .collider_map import ColliderMaps
-from .wall_map import BoxWallMap, cached_tables, calibrated_drag_table, surface_offset
+from .wall_map import BoxWallMap, adhesion_table, cached_tables, calibrated_drag_table, surface_offset
 
 
 @ti.data_oriented
@@ -58,6 +58,26 @@ class BoundaryMaps:
             if part is not None:
                 part.drag_table = self.drag_table
         self.has_drag = True
+
+    def enable_adhesion(self) -> None:
+        """The adhesion table, for the adhesion term (wall_map.adhesion_table)."""
+        table = adhesion_table()
+        self.adhesion_table = ti.field(ti.f32, len(table))
+        self.adhesion_table.from_numpy(table)
+        for part in (self.box, self.colliders):
+            if part is not None:
+                part.adhesion_table = self.adhesion_table
+
+    @ti.func
+    def adhesion(self, x: ti.math.vec3, h: ti.f32) -> ti.math.vec3:
+        """Σ J n over the boundaries: their share of the adhesion sum per unit number density,
+        pointing away from them (surface_tension.py's accel_wall_map pulls against it)."""
+        out = ti.math.vec3(0.0)
+        if ti.static(self.has_box):
+            out += self.box.adhesion(x, h)
+        if ti.static(self.has_colliders):
+            out += self.colliders.adhesion(x, h)
+        return out
 
     def enable_conduction(self) -> None:
         """The colliders' conduction table, for the conduction term: the drag's integral without

@@ -22,8 +22,8 @@ shape (and mesh), h, the kernel family, the surface offset and the resolution.
 Map colliders give pressure (both schemes), contact, with a viscosity term the wall drag with the
 collider's friction α of seed eq. 16 (tangential (1 − α), normal whole), and with a conductivity
 the conduction at the collider's fixed temperature (`heat_integral`); for radiation their
-`surface_samples` cast the shadow. They take no adhesion (the shot loader refuses it), and a map
-does not wrap across periodic axes.
+`surface_samples` cast the shadow; with adhesion, its integral (`adhesion`). A map does not wrap
+across periodic axes.
 """
 
 import hashlib
@@ -223,6 +223,7 @@ class ColliderMaps:
         self.specs = tuple(specs)
         self.drag_table = None  # the walls' drag table (boundary_map.py enable_drag), shared
         self.heat_table = None  # ∫ F without β (boundary_map.py enable_conduction)
+        self.adhesion_table = None  # boundary_map.py enable_adhesion
         self.data = ti.Vector.field(8, ti.f32, base)
         self.data.from_numpy(np.concatenate(blocks))
         self.half = ti.Vector.field(2, ti.f32, len(half))
@@ -299,6 +300,19 @@ class ColliderMaps:
         u = ch[4] / h
         if inside and u < 1.0:
             out = table_lerp(self.heat_table, u) / (h * h)
+        return out
+
+    @ti.func
+    def adhesion(self, x: ti.math.vec3, h: ti.f32) -> ti.math.vec3:
+        """Σ_c J(φ_c / h) n_c: the colliders' share of the adhesion sum (wall_map.adhesion_table),
+        along each one's outward normal."""
+        out = ti.math.vec3(0.0)
+        for c in ti.static(range(len(self.specs))):
+            inside, ch = self._channels(c, x)
+            u = ch[4] / h
+            if inside and u < 1.0:
+                _, _, n = self._unpack(ch)
+                out += table_lerp(self.adhesion_table, u) * n
         return out
 
     @ti.func

@@ -165,6 +165,26 @@ def drag_table(tables: dict, beta_max: float) -> np.ndarray:
     return out.astype(np.float32)
 
 
+def adhesion_table(n: int = LATTICE) -> np.ndarray:
+    """J(u) = ∫ A(|y|) y_z/|y| dy over the half-space y_z > u at support 1, at the half-space
+    table's distances: a wall's share of Akinci et al.'s adhesion sum Σ_k A(r) r̂_ik, per unit
+    number density, along the face's normal (surface_tension.py: A = 0.007 (−4 r² + 6 r − 2)^¼ on
+    ½ < r ≤ 1). The continuous integral is the one the adhesion coefficient is calibrated with
+    (Kirkwood–Buff), so no lattice scaling."""
+    cell = 2.0 / n
+    c = (np.arange(n) + 0.5) * cell - 1.0
+    x, y = np.meshgrid(c, c, indexing="ij")
+    slabs = np.zeros(n)
+    for k, z in enumerate(c):
+        r = np.sqrt(x * x + y * y + z * z)
+        a = np.where((r > 0.5) & (r <= 1.0), 0.007 * np.maximum(-4 * r * r + 6 * r - 2, 0.0) ** 0.25, 0.0)
+        slabs[k] = float(np.sum(a * z / r) * cell**3)
+    out = np.zeros(n + 1)
+    for i, u in enumerate(_distances(n + 1)):
+        out[i] = float(np.sum(slabs * np.clip((c + cell / 2 - u) / cell, 0.0, 1.0)))
+    return out.astype(np.float32)
+
+
 def calibrated_drag_table(family: str, tables: dict, support_factor: float, beta_max: float) -> np.ndarray:
     """The no-slip drag table scaled so that a lattice's first layer, half a spacing from the face,
     feels the drag of the wall lattice the map replaces (the continuous integral is 11 % weaker
@@ -215,6 +235,7 @@ class BoxWallMap:
         self.quarter.from_numpy(tables["quarter"])
         self.octant.from_numpy(tables["octant"])
         self.drag_table = None  # the no-slip drag table, shared (boundary_map.py enable_drag)
+        self.adhesion_table = None  # boundary_map.py enable_adhesion
 
     # ------------------------------------------------------------ table lookups (u: distance / h)
     @ti.func
@@ -300,6 +321,16 @@ class BoxWallMap:
             u = f[1] * (f[2] - x[f[0]]) / h + self.offset
             if u < 1.0:
                 out += table_lerp(self.half, u)[0] * self._split(f[0])
+        return out
+
+    @ti.func
+    def adhesion(self, x: ti.math.vec3, h: ti.f32) -> ti.math.vec3:
+        """Σ_faces J(u_f) along the face's normal into the domain (adhesion_table), face by face."""
+        out = ti.math.vec3(0.0)
+        for f in ti.static(self.faces):
+            u = f[1] * (f[2] - x[f[0]]) / h
+            if u < 1.0:
+                out[f[0]] -= f[1] * table_lerp(self.adhesion_table, u)
         return out
 
     @ti.func

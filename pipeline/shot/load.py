@@ -384,12 +384,11 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
 
 
 def _check_map_colliders(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
-    """A map collider (solver/collider_map.py) is built for one kernel support, conducts with the
-    tables' η = 0.1 only and takes no adhesion: a shot that needs one of those keeps it as particles."""
+    """A map collider (solver/collider_map.py) is built for one kernel support and conducts with the
+    tables' η = 0.1 only: a shot that needs another keeps it as particles."""
     t = spec.terms
     needs = [
         (t.splitting is not None, "[terms.splitting] (it changes the kernel support a map is built for)"),
-        (t.adhesion is not None, "[terms.adhesion] (a map collider takes no adhesion)"),
     ]
     for k, col in enumerate(spec.colliders):
         if col.boundary != "map":

@@ -14,6 +14,9 @@ with the solid's mass Ψ_k the ghost mass (the liquid particle's; the layouts' s
 
     a_i = −β Ψ_k A(r) r̂_ik,   A(r) = 0.007 / h^3.25 · (−4 r²/h + 6 r − 2h)^¼   for h/2 < r ≤ h.
 
+Map walls and colliders (solver/boundary_map.py) have no particles k: their sum is ρ0 ∫_B A r̂ dy
+(the ghosts' number density ρ0 / m_i), a table of the distance to the face (`accel_wall_map`).
+
 Departure: Akinci et al. tune γ and β by hand. tallow derives them from the material's surface
 tension σ (N/m) and contact angle θ, through the Kirkwood–Buff integral (sharp interface, Fowler) of a pair force between
 half-spaces at density ρ0. The work of cohesion 2σ and of adhesion σ (1 + cos θ) (Young–Dupré):
@@ -152,6 +155,8 @@ class Adhesion(Term):
         self.tables = ctx.require(ObjectTables)
         angle = params.contact_angle_deg
         self.beta_h2 = ti.field(ti.f32, len(ctx.objects))  # β h² per liquid object
+        if ctx.has_wall_map:  # map walls and colliders (solver/boundary_map.py): accel_wall_map
+            ctx.walls.enable_adhesion()
         self.beta_h2.from_numpy(
             per_object(
                 ctx,
@@ -160,6 +165,15 @@ class Adhesion(Term):
                 ),
             )
         )
+
+    @ti.func
+    def accel_wall_map(self, i: ti.i32) -> ti.math.vec3:
+        """The map boundaries' adhesion: Σ_k Ψ_k A r̂_ik with Ψ_k = m_i at the number density ρ0/m_i
+        of the ghosts is ρ0 ∫_B A r̂ dy (wall_map.adhesion_table)."""
+        s = self.ctx.state
+        h = s.h[i]
+        beta = self.beta_h2[s.object[i]] / (h * h)
+        return -beta * self.tables.rest_density[s.object[i]] * self.ctx.walls.adhesion(s.position[i], h)
 
     @ti.func
     def accel_pair(self, i: ti.i32, j: ti.i32, rij: ti.math.vec3, r: ti.f32, grad: ti.math.vec3) -> ti.math.vec3:

@@ -300,8 +300,8 @@ def test_a_map_collider_is_refused_where_its_map_cannot_serve(check):
     status, err, _ = check(raw)
     assert status == 0, err
     raw["terms"]["conduction"] = {"eta": 0.2}
-    raw["terms"]["adhesion"] = {}
-    assert_refused(check(raw), "colliders[0].boundary", '"particles"', "terms.conduction.eta", "[terms.adhesion]")
+    raw["terms"]["splitting"] = {}
+    assert_refused(check(raw), "colliders[0].boundary", '"particles"', "terms.conduction.eta", "[terms.splitting]")
 
 
 def test_domain_walls_are_counted(check):

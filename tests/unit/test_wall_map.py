@@ -190,3 +190,34 @@ def test_the_ghost_terms_friction_splits_the_walls_drag_and_xsph_share(cpu):
     out = both(ti.math.vec3(0.5, 0.005, 0.5)).to_numpy()  # over the floor, away from the side walls
     assert out[0, 1] < 0.0 and out[0, 0] == 0.0 and out[0, 2] == 0.0
     assert out[1, 1] > 0.1 and out[1, 0] == 0.0 and out[1, 2] == 0.0
+
+
+def test_the_adhesion_table_does_the_calibrated_work_of_adhesion(cpu):
+    """Between half-spaces the map's adhesion does W = ρ0² β ∫₀¹ u J(u) du, and the adhesion
+    coefficient is calibrated on W = (π/4) ρ0² β ∫₀¹ r⁴ A(r) dr (surface_tension.py): the two
+    integrals agree; the direction points out of the wall (the term pulls against it)."""
+    from scipy.integrate import quad
+
+    from solver.boundary_map import BoundaryMaps
+
+    t = wall_map.adhesion_table()
+    u = np.linspace(-1.0, 1.0, len(t))
+    ahead = u >= 0
+    work = np.trapezoid(u[ahead] * t[ahead], u[ahead])
+
+    def a(r):
+        return 0.007 * max(-4 * r * r + 6 * r - 2, 0.0) ** 0.25 if 0.5 < r <= 1 else 0.0
+
+    assert work == pytest.approx(np.pi / 4 * quad(lambda r: r**4 * a(r), 0.5, 1.0, limit=200)[0], rel=2e-3)
+    assert t[-1] == 0.0 and t[len(t) // 2] > 0.0
+
+    m = BoundaryMaps(KernelSet("cubic"), 8, 2.0, box=(*BOX, False, (False,) * 3))
+    m.enable_adhesion()
+
+    @ti.kernel
+    def adhesion(x: ti.math.vec3) -> ti.math.vec3:
+        return m.adhesion(x, 0.02)
+
+    over_floor = adhesion(ti.math.vec3(0.5, 0.005, 0.5)).to_numpy()
+    assert over_floor[1] > 0.0 and over_floor[0] == 0.0 and over_floor[2] == 0.0
+    assert np.all(adhesion(ti.math.vec3(0.5, 0.5, 0.5)).to_numpy() == 0.0)
