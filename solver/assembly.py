@@ -45,9 +45,9 @@ def declared_services(classes) -> list:
 def _map_friction(spec, collider) -> float:
     """Eq. 16's α of a map collider: its own `friction`, else the ghost term's; no-slip (0) without
     the ghost term, as for particle colliders (viscosity.py)."""
-    if spec.terms.ghost is None:
-        return 0.0
-    return collider.friction if collider.friction is not None else spec.terms.ghost.friction
+    from .terms.ghost import collider_friction
+
+    return 0.0 if spec.terms.ghost is None else collider_friction(collider, spec.terms.ghost.friction)
 
 
 def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | None = None) -> Assembly:

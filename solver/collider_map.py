@@ -251,11 +251,15 @@ class ColliderMaps:
         return inside, out
 
     @ti.func
+    def _normal(self, ch) -> ti.math.vec3:
+        n = ti.math.vec3(ch[5], ch[6], ch[7])
+        return n / ti.max(n.norm(), 1e-12)
+
+    @ti.func
     def _unpack(self, ch):
         """(Φ, G, n) of one collider from its interpolated channels: the stored rest plus the plane
         part at the interpolated φ, along the unit normal."""
-        n = ti.math.vec3(ch[5], ch[6], ch[7])
-        n = n / ti.max(n.norm(), 1e-12)
+        n = self._normal(ch)
         t = table_lerp(self.half, ch[4] / self.h + self.offset)
         return ch[0] + t[0], ti.math.vec3(ch[1], ch[2], ch[3]) - n * (t[1] / self.h), n
 
@@ -287,7 +291,7 @@ class ColliderMaps:
             inside, ch = self._channels(c, x)
             u = ch[4] / h
             if inside and u < 1.0:
-                _, _, n = self._unpack(ch)
+                n = self._normal(ch)
                 out += table_lerp(self.drag_table, u) / (h * h) * self._split(n, ti.static(self.specs[c][4]))
         return out
 
@@ -311,7 +315,7 @@ class ColliderMaps:
             inside, ch = self._channels(c, x)
             u = ch[4] / h
             if inside and u < 1.0:
-                _, _, n = self._unpack(ch)
+                n = self._normal(ch)
                 out += table_lerp(self.adhesion_table, u) * n
         return out
 
@@ -345,7 +349,7 @@ class ColliderMaps:
         for c in ti.static(range(len(self.specs))):
             inside, ch = self._channels(c, x)
             if inside and ch[4] < 0.0:
-                _, _, n = self._unpack(ch)
+                n = self._normal(ch)
                 x -= ch[4] * n
                 vn = v.dot(n)
                 if vn < 0.0:

@@ -168,17 +168,17 @@ def drag_table(tables: dict, beta_max: float) -> np.ndarray:
 def adhesion_table(n: int = LATTICE) -> np.ndarray:
     """J(u) = ∫ A(|y|) y_z/|y| dy over the half-space y_z > u at support 1, at the half-space
     table's distances: a wall's share of Akinci et al.'s adhesion sum Σ_k A(r) r̂_ik, per unit
-    number density, along the face's normal (surface_tension.py: A = 0.007 (−4 r² + 6 r − 2)^¼ on
-    ½ < r ≤ 1). The continuous integral is the one the adhesion coefficient is calibrated with
+    number density, along the face's normal (surface_tension.adhesion_shape). The continuous integral is the one the adhesion coefficient is calibrated with
     (Kirkwood–Buff), so no lattice scaling."""
+    from .terms.surface_tension import adhesion_shape
+
     cell = 2.0 / n
     c = (np.arange(n) + 0.5) * cell - 1.0
     x, y = np.meshgrid(c, c, indexing="ij")
     slabs = np.zeros(n)
     for k, z in enumerate(c):
         r = np.sqrt(x * x + y * y + z * z)
-        a = np.where((r > 0.5) & (r <= 1.0), 0.007 * np.maximum(-4 * r * r + 6 * r - 2, 0.0) ** 0.25, 0.0)
-        slabs[k] = float(np.sum(a * z / r) * cell**3)
+        slabs[k] = float(np.sum(adhesion_shape(r) * z / r) * cell**3)
     out = np.zeros(n + 1)
     for i, u in enumerate(_distances(n + 1)):
         out[i] = float(np.sum(slabs * np.clip((c + cell / 2 - u) / cell, 0.0, 1.0)))

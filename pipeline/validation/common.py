@@ -33,8 +33,12 @@ class CaseResult:
         }
 
 
-def _shot(text: str):
+def _shot(text: str, assets: dict | None = None):
+    """The case's shot in a folder of its own; `assets`: file name -> a function that writes that
+    file there (a mesh the shot names)."""
     folder = Path(tempfile.mkdtemp(prefix="tallow-validate-"))
+    for name, write in (assets or {}).items():
+        write(folder / name)
     path = folder / "case.toml"
     path.write_text(text)
     return load_shot(path)
@@ -55,10 +59,10 @@ def recording():
         _RECORDING.remove(sims)
 
 
-def _simulation(text: str, arch: str):
+def _simulation(text: str, arch: str, assets: dict | None = None):
     from solver.simulate import Simulation
 
-    sim = Simulation(_shot(text), arch)
+    sim = Simulation(_shot(text, assets), arch)
     for sims in _RECORDING:
         sims.append(sim)
     return sim

@@ -305,19 +305,11 @@ def bowl_mesh(sections: int = 64):
 
 
 def bowl_map(quick: bool, arch: str, boundary: str = "map") -> CaseResult:
-    """A ball of water slumps into a mesh bowl (trimesh) that is a volume map: no particle gets into or through the bowl's wall."""
-    import tempfile
-    from pathlib import Path
-
-    from pipeline.shot import load_shot
-    from solver.simulate import Simulation
-
+    """Water at rest in a mesh bowl (trimesh) that is a volume map: no particle gets into or through the bowl's wall."""
     spacing = 0.004 if quick else 0.002
     t_end = 0.6 if quick else 1.2
-    folder = Path(tempfile.mkdtemp(prefix="tallow-validate-"))
     mesh = bowl_mesh()
     bowl_y = BOWL_CENTRE[1]  # `translate` moves the mesh from its own frame, where the rim is at y = 0
-    mesh.export(folder / "bowl.obj")
     # water at rest in the bowl's bottom: a block whose particles in the wall are carved away
     # (load: nothing seeded within half a spacing of a collider), whose corners stay inside the
     # bowl's outer sphere, and whose top is low enough that its slump cannot reach the rim
@@ -326,9 +318,8 @@ def bowl_map(quick: bool, arch: str, boundary: str = "map") -> CaseResult:
     text = BOWL_SHOT.format(
         spacing=spacing, lo=-half, hi=half, bottom=floor, top=floor + 0.015, bowl_y=bowl_y, boundary=boundary
     )
-    (folder / "case.toml").write_text(text)
     t0 = time.perf_counter()
-    sim = Simulation(load_shot(folder / "case.toml"), arch)
+    sim = _simulation(text, arch, assets={"bowl.obj": mesh.export})
     centre = np.asarray(BOWL_CENTRE)
     inner = BOWL_RADIUS - BOWL_WALL
     leaks, steps = 0, 6

@@ -131,11 +131,14 @@ class GhostSph(Term):
         self._ghost_velocity()
 
 
+def collider_friction(col, default: float) -> float:
+    """Eq. 16's α of a collider: its own `friction`, else the term's default."""
+    return col.friction if col is not None and col.friction is not None else default
+
+
 def friction_by_object(ctx, default: float) -> list[float]:
-    """Eq. 16's α per object index: a collider's own `friction`, else the term's default."""
+    """Eq. 16's α per object index (walls and objects: the default)."""
     colliders = {c.name: c for c in ctx.shot.spec.colliders}
-    out = []
-    for o in ctx.objects:
-        col = colliders.get(o["name"]) if o["kind"] == "collider" else None
-        out.append(col.friction if col is not None and col.friction is not None else default)
-    return out
+    return [
+        collider_friction(colliders.get(o["name"]) if o["kind"] == "collider" else None, default) for o in ctx.objects
+    ]

@@ -55,11 +55,12 @@ def cohesion_shape(x: float) -> float:
     return core if x > 0.5 else 2.0 * core - 1.0 / 64.0
 
 
-def adhesion_shape(x: float) -> float:
-    """A(r) h³ at x = r / h."""
-    if x <= 0.5 or x > 1.0:
-        return 0.0
-    return 0.007 * max(-4.0 * x * x + 6.0 * x - 2.0, 0.0) ** 0.25
+def adhesion_shape(x):
+    """A(r) h³ at x = r / h (a number or an array: the map walls' table takes it per cell)."""
+    x = np.asarray(x, float)
+    inside = (x > 0.5) & (x <= 1.0)
+    out = np.where(inside, 0.007 * np.maximum(-4.0 * x * x + 6.0 * x - 2.0, 0.0) ** 0.25, 0.0)
+    return float(out) if out.ndim == 0 else out
 
 
 # ∫₀^h r⁴ C(r) dr = (32/π) h² COHESION_MOMENT;  ∫₀^h r⁴ A(r) dr = h² ADHESION_MOMENT

@@ -8,6 +8,7 @@ import taichi as ti
 from pipeline.shot.model import ColliderSpec
 from solver import collider_map, wall_map
 from solver.kernels import KernelSet
+from solver.seeding import kernel_w
 
 H = 0.05  # support (m)
 LO, HI = (0.0, 0.0, 0.0), (0.3, 0.1, 0.3)
@@ -50,11 +51,7 @@ def _direct(family: str, x, cells: int = 120) -> float:
 
     inside = share(X, LO[0], HI[0]) * share(Y, LO[1], HI[1]) * share(Z, LO[2], HI[2])
     q = np.sqrt((X - x[0]) ** 2 + (Y - x[1]) ** 2 + (Z - x[2]) ** 2) / H
-    if family == "cubic":
-        t = np.maximum(1 - q, 0)
-        w = 8 / (np.pi * H**3) * np.where(q <= 0.5, 6 * (q**3 - q**2) + 1, 2 * t**3)
-    else:
-        w = np.where(q < 1, 315 / (64 * np.pi * H**9) * (H * H - (q * H) ** 2) ** 3, 0.0)
+    w = kernel_w(family, q * H, H)
     return float((w * inside).sum() * d**3)
 
 

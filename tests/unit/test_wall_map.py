@@ -8,6 +8,7 @@ import taichi as ti
 from pipeline.validation import flow
 from solver import wall_map
 from solver.kernels import KernelSet
+from solver.seeding import kernel_w
 
 H = 0.05  # support (m) of the probes
 BOX = ([0.0, 0.0, 0.0], [1.0, 1.0, 1.0])
@@ -44,11 +45,7 @@ def _direct(family: str, x, h: float = H, cells: int = 60) -> float:
     X, Y, Z = np.meshgrid(r + x[0], r + x[1], r + x[2], indexing="ij")
     wall = (X < 0) | (X > 1) | (Y < 0) | (Y > 1) | (Z < 0) | (Z > 1)
     q = np.sqrt((X - x[0]) ** 2 + (Y - x[1]) ** 2 + (Z - x[2]) ** 2) / h
-    if family == "cubic":
-        t = np.maximum(1 - q, 0)
-        w = 8 / (np.pi * h**3) * np.where(q <= 0.5, 6 * (q**3 - q**2) + 1, 2 * t**3)
-    else:
-        w = np.where(q < 1, 315 / (64 * np.pi * h**9) * (h * h - (q * h) ** 2) ** 3, 0.0)
+    w = kernel_w(family, q * h, h)
     return float((w * wall).sum() * d**3)
 
 
@@ -196,19 +193,14 @@ def test_the_adhesion_table_does_the_calibrated_work_of_adhesion(cpu):
     """Between half-spaces the map's adhesion does W = ρ0² β ∫₀¹ u J(u) du, and the adhesion
     coefficient is calibrated on W = (π/4) ρ0² β ∫₀¹ r⁴ A(r) dr (surface_tension.py): the two
     integrals agree; the direction points out of the wall (the term pulls against it)."""
-    from scipy.integrate import quad
-
     from solver.boundary_map import BoundaryMaps
+    from solver.terms.surface_tension import ADHESION_MOMENT
 
     t = wall_map.adhesion_table()
     u = np.linspace(-1.0, 1.0, len(t))
     ahead = u >= 0
     work = np.trapezoid(u[ahead] * t[ahead], u[ahead])
-
-    def a(r):
-        return 0.007 * max(-4 * r * r + 6 * r - 2, 0.0) ** 0.25 if 0.5 < r <= 1 else 0.0
-
-    assert work == pytest.approx(np.pi / 4 * quad(lambda r: r**4 * a(r), 0.5, 1.0, limit=200)[0], rel=2e-3)
+    assert work == pytest.approx(np.pi / 4 * ADHESION_MOMENT, rel=2e-3)
     assert t[-1] == 0.0 and t[len(t) // 2] > 0.0
 
     m = BoundaryMaps(KernelSet("cubic"), 8, 2.0, box=(*BOX, False, (False,) * 3))
