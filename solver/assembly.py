@@ -13,7 +13,7 @@ from pipeline.constants import ZERO_CELSIUS
 from pipeline.shot import LoadedShot
 
 from . import runtime
-from .layout import Layout, build_layout, solid_normals
+from .layout import Layout, build_layout, calibrate_against_maps, solid_normals
 from .parts import Role, hook_order
 
 
@@ -84,7 +84,6 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     if not arrays["normal"].any():
         period = [float(b - a) if p else 0.0 for a, b, p in zip(spec.domain.min, spec.domain.max, spec.domain.periodic)]
         arrays = dict(arrays, normal=solid_normals(arrays, layout.max_h, period))
-    state.load(arrays, n_boundary)
 
     dmin, dmax = np.asarray(spec.domain.min), np.asarray(spec.domain.max)
     periodic = np.asarray(spec.domain.periodic)
@@ -124,6 +123,9 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     walls = None  # a shot without map boundaries builds no table
     if box is not None or map_colliders:
         walls = BoundaryMaps(kernels, state.capacity, sol.support_factor, box, map_colliders, layout.max_h)
+        if restart is None:  # a resumed run reads its masses from the cache
+            calibrate_against_maps(spec, layout, walls.share_at)
+    state.load(arrays, n_boundary)
     ctx = Context(
         state=state,
         grid=grid,

@@ -99,6 +99,21 @@ class BoundaryMaps:
             grad += g
         return phi, grad
 
+    def share_at(self, positions: np.ndarray, h: float) -> np.ndarray:
+        """Φ at each of `positions` (host arrays), for the seeding's mass calibration (layout.py)."""
+        out = np.zeros(len(positions), np.float32)
+        if len(positions):
+            self._share_at(np.ascontiguousarray(positions, np.float32), h, out)
+        return out
+
+    @ti.kernel
+    def _share_at(
+        self, x: ti.types.ndarray(dtype=ti.math.vec3, ndim=1), h: ti.f32, out: ti.types.ndarray(dtype=ti.f32, ndim=1)
+    ):
+        for k in range(x.shape[0]):
+            phi, _ = self.sample(x[k], h)
+            out[k] = phi
+
     @ti.func
     def drag(self, x: ti.math.vec3, h: ti.f32) -> ti.math.mat3:
         """K ≤ 0 as a tensor: the boundaries' ∫ β r·∇W / (r² + ε h²) dy at x, each one's tangential

@@ -28,6 +28,7 @@ class Layout:
     min_spacing: float
     max_h: float
     collider_meshes: dict  # collider index -> its placed trimesh (mesh colliders only)
+    seeded_depth: dict  # object index -> its seeded particles' depth under its surface
 
 
 def _relaxed(spec, i: int, pts, spacing: float, meshes: dict):
@@ -183,12 +184,14 @@ def build_layout(shot: LoadedShot) -> Layout:
         min_spacing=min_spacing,
         max_h=max_h,
         collider_meshes={c: m for (section, c), m in meshes.items() if section == "colliders"},
+        seeded_depth=seeded_depth,
     )
 
 
-def _calibrate_relaxed(spec, arrays: dict, n_boundary: int, rest: list, depth: dict) -> None:
+def _calibrate_relaxed(spec, arrays: dict, n_boundary: int, rest: list, depth: dict, boundary_share=None) -> None:
     """Relaxed objects' masses from their neighbourhoods, boundary and other objects included
-    (relaxation.calibrated_masses), once every particle is placed."""
+    (relaxation.calibrated_masses), once every particle is placed; `boundary_share(x, h)` gives the
+    map boundaries' Φ at positions x where the shot has maps."""
     from . import relaxation
 
     for i, obj in enumerate(spec.objects):
@@ -196,9 +199,18 @@ def _calibrate_relaxed(spec, arrays: dict, n_boundary: int, rest: list, depth: d
             continue
         mine = n_boundary + np.flatnonzero(arrays["object"][n_boundary:] == i)
         h = float(arrays["h"][mine[0]])
+        share = None if boundary_share is None else boundary_share(arrays["position"][mine], h)
         arrays["mass"][mine] = relaxation.calibrated_masses(
-            arrays["position"], mine, depth[i], spec.solver.kernel, h, rest[i]
+            arrays["position"], mine, depth[i], spec.solver.kernel, h, rest[i], share
         )
+
+
+def calibrate_against_maps(spec, layout: Layout, boundary_share) -> None:
+    """The relaxed objects' masses again, now that the map boundaries exist (they are built after
+    the layout, from its meshes and support): a particle beside a map wall starts at rest density
+    as it does beside wall particles."""
+    rest = layout.rest_density
+    _calibrate_relaxed(spec, layout.arrays, layout.n_boundary, rest, layout.seeded_depth, boundary_share)
 
 
 def _sort_by_cell(arrays: dict, cell: float) -> dict:

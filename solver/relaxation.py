@@ -101,15 +101,23 @@ def _keep(x: np.ndarray, s: float, shape, mesh, inside: bool) -> np.ndarray:
 
 
 def calibrated_masses(
-    everything: np.ndarray, mine: np.ndarray, depth: np.ndarray, kernel: str, h: float, rest_density: float
+    everything: np.ndarray,
+    mine: np.ndarray,
+    depth: np.ndarray,
+    kernel: str,
+    h: float,
+    rest_density: float,
+    boundary_share: np.ndarray | None = None,
 ) -> np.ndarray:
     """Masses for the relaxed particles `mine` (indices into `everything`, all particles' positions)
-    so that none starts compressed: m_i = ρ0 / max(S_i, S_ref), S_i = Σ_j W(r_ij, h) over every
-    particle (solid and boundary neighbours carry the particle's own mass in the solver's sums, so
-    an all-solid neighbourhood gives ρ_i = m_i S_i), S_ref the mean S_i of those deeper than h.
-    An interior particle in a denser spot is lighter and at rest density exactly; the thinner spots
-    and the surface take the typical mass. Without this a particle that melts inside a denser solid
-    spot is compressed with nowhere to go, and the pressure solve chases it (faster every step)."""
+    so that none starts compressed: m_i = ρ0 min((1 − Φ_i) / S_i, 1 / S_ref), S_i = Σ_j W(r_ij, h)
+    over every particle (solid and boundary neighbours carry the particle's own mass in the solver's
+    sums, so an all-solid neighbourhood gives ρ_i = m_i S_i), S_ref the mean S_i of those deeper
+    than h, Φ_i the map boundaries' ∫ W at the particle (`boundary_share`; their share of ρ_i is
+    ρ0 Φ_i, so none without maps). An interior particle in a denser spot, or one that a map wall
+    already fills, is lighter and at rest density exactly; the thinner spots and the surface take
+    the typical mass. Without this a particle that melts inside a denser solid spot is compressed
+    with nowhere to go, and the pressure solve chases it (faster every step)."""
     from scipy.spatial import cKDTree
 
     pairs = cKDTree(everything[mine]).sparse_distance_matrix(cKDTree(everything), h, output_type="ndarray")
@@ -117,4 +125,6 @@ def calibrated_masses(
     sums = np.bincount(pairs["i"], w, len(mine))  # the self pair (r = 0) included
     deep = depth > h
     reference = float(sums[deep].mean()) if deep.any() else float(sums.max())
-    return rest_density / np.maximum(sums, reference)
+    # Φ ≥ 1/2 only on or past a boundary's surface, where contact pushes the particle out anyway
+    free = 1.0 if boundary_share is None else np.clip(1.0 - boundary_share, 0.5, 1.0)
+    return rest_density * np.minimum(free / sums, 1.0 / reference)

@@ -119,3 +119,32 @@ def test_relaxed_seeding_is_deterministic_and_follows_the_seed(shot_file, relaxe
     assert np.array_equal(again["position"], relaxed["position"]) and np.array_equal(again["mass"], relaxed["mass"])
     other = _dynamic(load_shot(shot_file, [parse_override("shot.seed=8")]))
     assert not np.allclose(other["position"], relaxed["position"])
+
+
+def test_relaxed_particles_beside_map_colliders_start_at_rest_density(shot_file):
+    """With the rod and the plate as maps no boundary particle is in the sums: the maps' share
+    ρ0 Φ stands in their place, and the masses are calibrated with it (layout.calibrate_against_maps).
+    The masses are the solver's, Φ the assembled maps' own sample; the sums are the solid's, as in
+    the test above."""
+    from solver.simulate import Simulation
+
+    maps = [parse_override(f'colliders.{k}.boundary="map"') for k in (0, 1)]
+    shot = load_shot(shot_file, [*maps, parse_override('solver.scheme="dfsph"')])
+    sim = Simulation(shot, "cpu")
+    s = sim.state
+    assert s.n_boundary == 0
+    x, mass = s.position.to_numpy()[: s.n].astype(float), s.mass.to_numpy()[: s.n].astype(float)
+    h = float(s.h.to_numpy()[0])
+    phi = sim.ctx.walls.share_at(x, h)
+    sums = np.array(
+        [
+            seeding.kernel_w("mcg03", np.linalg.norm(x[n] - xi, axis=1), h).sum()
+            for xi, n in zip(x, cKDTree(x).query_ball_point(x, h))
+        ]
+    )
+    rest = shot.materials["wax"].density
+    density = mass * sums + rest * phi
+    beside = phi > 0.05  # the particles the maps reach
+    assert beside.sum() > 100
+    assert density.max() <= rest * (1 + 1e-4), density.max()  # without the maps' Φ: 7 % over
+    assert abs(np.median(density[beside]) / rest - 1.0) < 0.015
