@@ -76,6 +76,32 @@ def test_spread_order_builds_the_same_lists():
     assert sum(map(len, lists[True])) > 10 * n_dynamic
 
 
+
+def test_a_rebuild_after_the_particles_moved_and_fewer_remain_equals_a_fresh_build():
+    """A second build, after every particle moved and the count shrank (as after evaporation),
+    gives the lists and cell counts of a grid that never built: nothing of the first is left."""
+    h = 0.1
+    state, arrays = make_state(300, 1700, h, seed=11)
+    grid = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, max_neighbors=200)
+    grid.build()
+    rng = np.random.default_rng(12)
+    moved = rng.uniform(0.0, 1.0, arrays["position"].shape).astype(np.float32)
+    state.position.from_numpy(np.concatenate([moved, np.zeros((10, 3), np.float32)]))
+    state.n = 1500
+    grid.build()
+    fresh = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, max_neighbors=200)
+    fresh.build()
+
+    def lists(g):
+        first, count, nbrs = g.first.to_numpy(), g.neighbor_count.to_numpy(), g.neighbors.to_numpy()
+        return [nbrs[first[i] : first[i] + count[i]].tolist() for i in range(300, 1500)]
+
+    assert lists(grid) == lists(fresh)  # the same neighbours in the same order
+    np.testing.assert_array_equal(grid.cell_count.to_numpy(), fresh.cell_count.to_numpy())
+    assert grid.cell_count.to_numpy().sum() == 1500
+    ref = brute_force_neighbors(moved[:1500].astype(np.float64), arrays["h"][:1500], 300)
+    assert [set(x) for x in lists(grid)] == ref
+
 def test_overflow_is_reported():
     from solver.neighbors import NeighborOverflow
 
