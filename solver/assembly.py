@@ -102,6 +102,7 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
         ),
         uniform_h=bool(np.all(h == np.float32(layout.max_h))) and Role.CHANGES_H not in roles,
         kernel_values=Role.READS_KERNEL_VALUES in roles,
+        skin=sol.skin,
     )
     mixed = Role.CHANGES_H in roles
     kernels = KernelSet(sol.kernel, mixed=mixed)

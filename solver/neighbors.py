@@ -11,7 +11,15 @@ fixed place per block: no global scan, and the same layout on every run). Per-pa
 passes (W_ij, V_j ∇W_ij) is kept at the same slots. Rows of a fixed width instead (max_neighbors
 slots for ~30 neighbours) made the DFSPH solver passes 2-4x slower: the used third of each row is
 spread over three times the memory.
+
+A Verlet skin (`skin` > 0, `[solver] verlet_skin`): the cell search runs for candidates within
+h + skin·h_max, and a substep's lists are those candidates filtered to h: exact while no particle
+has moved skin·h_max / 2 since the search, which is redone then (and after any reorder, count
+change, or frame start). The filter walks ~1.3-2x the neighbours instead of the 125 cells' worth
+of candidates: it wins where substeps are short against the flow (sound-bound WCSPH).
 """
+
+import math
 
 import numpy as np
 import taichi as ti
@@ -42,6 +50,7 @@ class NeighborGrid:
         cells_per_support: int = 2,
         uniform_h: bool = False,
         kernel_values: bool = False,
+        skin: float = 0.0,
     ):
         """`cell_size`: the largest support radius. `uniform_h`: every particle has that support (no
         per-pair max to take). `kernel_values`: keep a slot per list entry for W_ij (the density
@@ -50,9 +59,12 @@ class NeighborGrid:
         self.uniform_h = bool(uniform_h)
         self.visitor = None
         self.periodic = tuple(bool(p) for p in periodic)
-        # cells of half the support: the stencil covers (2.5 h)^3 instead of (3 h)^3 of candidates
+        self.support = float(cell_size)
+        self.skin = float(skin)
+        self.pad = self.skin * self.support  # the candidates' extra reach
+        # cells of half the search radius: the stencil covers (2.5 h)^3 instead of (3 h)^3 of candidates
         self.reach = int(cells_per_support)
-        cell_size = cell_size / self.reach
+        cell_size = (cell_size + self.pad) / self.reach
         extent = np.asarray(extent, dtype=np.float64)
         dims = np.maximum(np.floor(extent / cell_size).astype(int), 1)
         # periodic axes: the cells tile the period exactly (cell size >= support radius)
@@ -83,6 +95,22 @@ class NeighborGrid:
         self.sorted_h = ti.field(ti.f32, cap if not self.uniform_h else 1)
         self.has_kernel_values = bool(kernel_values)
         self.kernel_value = ti.field(ti.f32, self.pair_capacity if kernel_values else 1)
+        self.has_skin = self.skin > 0.0
+        grow = ((self.support + self.pad) / self.support) ** 3 if self.has_skin else 1.0
+        self.max_candidates = int(math.ceil(self.max_neighbors * grow))
+        room = -(-cap // LIST_BLOCK) * LIST_BLOCK * self.max_candidates if self.has_skin else 1
+        self.candidates = ti.field(ti.i32, room)
+        self.candidate_first = ti.field(ti.i32, cap if self.has_skin else 1)
+        self.candidate_count = ti.field(ti.i32, cap if self.has_skin else 1)
+        self.searched_position = ti.Vector.field(3, ti.f32, cap if self.has_skin else 1)
+        self.moved = ti.field(ti.f32, ())
+        self._targets = {  # what a search fills: (slots, room per particle, extra reach, first, count)
+            False: (self.neighbors, self.max_neighbors, 0.0, self.first, self.neighbor_count),
+            True: (self.candidates, self.max_candidates, self.pad, self.candidate_first, self.candidate_count),
+        }
+        self._searched_version = -1  # the state's layout_version at the last search (-1: none yet)
+        self.searches = 0  # cell searches and list builds so far (the skin's benchmark figures)
+        self.builds = 0
 
     # ------------------------------------------------------------ geometry
     @ti.func
@@ -198,10 +226,20 @@ class NeighborGrid:
 
     @ti.func
     def _append(
-        self, i: ti.i32, base: ti.i32, xi: ti.math.vec3, hi: ti.f32, k0: ti.i32, k1: ti.i32, count: ti.i32
+        self,
+        out: ti.template(),
+        room: ti.template(),
+        pad: ti.template(),
+        i: ti.i32,
+        base: ti.i32,
+        xi: ti.math.vec3,
+        hi: ti.f32,
+        k0: ti.i32,
+        k1: ti.i32,
+        count: ti.i32,
     ) -> ti.i32:
-        """Candidates sorted[k0:k1] within max(h_i, h_j) of particle i go to its list, which starts at
-        slot `base`. Branch-free:
+        """Candidates sorted[k0:k1] within max(h_i, h_j) + pad of particle i go to its list in `out`,
+        which starts at slot `base`. Branch-free:
         every candidate is written to the next slot and the slot advances only when it is a
         neighbour (the accept test is unpredictable once the flow is disordered)."""
         for k in range(k0, k1):
@@ -210,8 +248,8 @@ class NeighborGrid:
             hij = hi
             if ti.static(not self.uniform_h):
                 hij = ti.max(hi, self.sorted_h[k])
-            self.neighbors[base + ti.min(count, self.max_neighbors - 1)] = j
-            count += ti.cast(d.dot(d) < hij * hij, ti.i32) * ti.cast(j != i, ti.i32)
+            out[base + ti.min(count, room - 1)] = j
+            count += ti.cast(d.dot(d) < (hij + pad) * (hij + pad), ti.i32) * ti.cast(j != i, ti.i32)
         return count
 
     @ti.func
@@ -237,14 +275,16 @@ class NeighborGrid:
         return out
 
     @ti.kernel
-    def _lists(self, visit: ti.template()):
+    def _lists(self, visit: ti.template(), candidates: ti.template()):
         # `visit` is a bool, the visitor an attribute: a visitor object as a template argument would
-        # keep this kernel out of Taichi's offline cache (every run would compile it again)
+        # keep this kernel out of Taichi's offline cache (every run would compile it again).
+        # `candidates`: the skin's lists (h + pad, no visit) instead of the neighbour lists
+        out, room, pad, first, counts = ti.static(*self._targets[candidates])
         self.overflow[None] = 0
         s = self.state
         for turn in range((s.n - s.n_boundary + LIST_BLOCK - 1) // LIST_BLOCK):  # parallel over blocks
             b = s.spread_run(turn, LIST_BLOCK)  # balanced over the threads (ParticleState.spread)
-            base = b * LIST_BLOCK * self.max_neighbors
+            base = b * LIST_BLOCK * room
             for i in range(s.n_boundary + b * LIST_BLOCK, ti.min(s.n_boundary + (b + 1) * LIST_BLOCK, s.n)):
                 xi = s.position[i]
                 hi = s.h[i]
@@ -270,18 +310,64 @@ class NeighborGrid:
                 for column in range(side * side):
                     d = ti.math.ivec2(column // side - self.reach, column % side - self.reach)
                     r = self._column(ci, d, z0, z1)
-                    count = self._append(i, base, xi, hi, r[0], r[1], count)
+                    count = self._append(out, room, pad, i, base, xi, hi, r[0], r[1], count)
                     if ti.static(self.periodic[2]):
                         r2 = self._column(ci, d, 0, e)  # a second name: reusing r read stale bounds (Taichi 1.7.4)
-                        count = self._append(i, base, xi, hi, r2[0], r2[1], count)
+                        count = self._append(out, room, pad, i, base, xi, hi, r2[0], r2[1], count)
+                if count > room:
+                    ti.atomic_max(self.overflow[None], count)
+                    count = room
+                first[i] = base
+                counts[i] = count
+                if ti.static(candidates):
+                    self.searched_position[i] = xi
+                if ti.static(visit):  # the visitor walks the finished list while it is hot (the density pass)
+                    self._visit(i, xi, hi)
+                base += count
+
+    @ti.kernel
+    def _filter(self, visit: ti.template()):
+        """The skin's substep: each particle's candidates within max(h_i, h_j) become its list (the
+        same slots as a search would fill), then the visitor walks it; the cells' positions are
+        brought up to date for `occupied`."""
+        self.overflow[None] = 0
+        s = self.state
+        for turn in range((s.n - s.n_boundary + LIST_BLOCK - 1) // LIST_BLOCK):
+            b = s.spread_run(turn, LIST_BLOCK)
+            base = b * LIST_BLOCK * self.max_neighbors
+            for i in range(s.n_boundary + b * LIST_BLOCK, ti.min(s.n_boundary + (b + 1) * LIST_BLOCK, s.n)):
+                xi = s.position[i]
+                hi = s.h[i]
+                count = 0
+                c0 = self.candidate_first[i]
+                for p in range(c0, c0 + self.candidate_count[i]):
+                    j = self.candidates[p]
+                    d = self.offset(xi, s.position[j])
+                    hij = hi
+                    if ti.static(not self.uniform_h):
+                        hij = ti.max(hi, s.h[j])
+                    self.neighbors[base + ti.min(count, self.max_neighbors - 1)] = j
+                    count += ti.cast(d.dot(d) < hij * hij, ti.i32)
                 if count > self.max_neighbors:
                     ti.atomic_max(self.overflow[None], count)
                     count = self.max_neighbors
                 self.first[i] = base
                 self.neighbor_count[i] = count
-                if ti.static(visit):  # the visitor walks the finished list while it is hot (the density pass)
+                if ti.static(visit):
                     self._visit(i, xi, hi)
                 base += count
+        for k in range(s.n):
+            self.sorted_position[k] = s.position[self.sorted[k]]
+
+    @ti.kernel
+    def _largest_move(self):
+        """The largest squared displacement of a dynamic particle since the last search (a wrap
+        across a periodic face reads as a long move: a search follows, as it must)."""
+        s = self.state
+        self.moved[None] = 0.0
+        for i in range(s.n_boundary, s.n):
+            d = s.position[i] - self.searched_position[i]
+            ti.atomic_max(self.moved[None], d.dot(d))
 
     @ti.func
     def _visit(self, i: ti.i32, xi: ti.math.vec3, hi: ti.f32):
@@ -304,8 +390,10 @@ class NeighborGrid:
     def occupied(self, x: ti.math.vec3, radius: ti.f32, exclude: ti.i32) -> ti.i32:
         """1 when a particle other than `exclude` lies within `radius` of the point x (x need not be
         a particle; used for the air-ghost test), else 0. Reads the cells of the last build."""
-        lo = self.cell_coord(x - radius)
-        hi = self.cell_coord(x + radius)
+        # with a skin the cells are the last search's: a particle has moved less than pad / 2 since
+        reach = radius + ti.static(self.pad / 2)
+        lo = self.cell_coord(x - reach)
+        hi = self.cell_coord(x + reach)
         found = 0
         for a in ti.static(range(3)):  # wrapped indices: walk the range through the seam
             if ti.static(self.periodic[a]):
@@ -344,15 +432,40 @@ class NeighborGrid:
 
     def build(self, visit: bool = False) -> None:
         """Cells, then every dynamic particle's list; with `visit`, the attached visitor then sums
-        over that particle's list in the same pass (the density, fused into the build)."""
-        self._sort_cells()
-        self._lists(bool(visit) and self.visitor is not None)
+        over that particle's list in the same pass (the density, fused into the build). With a skin
+        the cell search runs only when the candidates may miss a neighbour."""
+        visit = bool(visit) and self.visitor is not None
+        self.builds += 1
+        if not self.has_skin:
+            self._sort_cells()
+            self._lists(visit, False)
+            self._check_overflow(self.max_neighbors)
+            return
+        if self._searched_version != self.state.layout_version or self._moved_too_far():
+            self._sort_cells()
+            self._lists(False, True)
+            self._check_overflow(self.max_candidates)
+            self._searched_version = self.state.layout_version
+            self.searches += 1
+        self._filter(visit)
+        self._check_overflow(self.max_neighbors)
+
+    def invalidate(self) -> None:
+        """The next build searches the cells (at a frame's start: a resumed run then builds the
+        same lists as the uninterrupted one)."""
+        self._searched_version = -1
+
+    def _moved_too_far(self) -> bool:
+        self._largest_move()
+        return float(self.moved[None]) >= (self.pad / 2) ** 2
+
+    def _check_overflow(self, room: int) -> None:
         over = int(self.overflow[None])
         if over:
             raise NeighborOverflow(
-                f"a particle has {over} neighbours, more than its list's room of {self.max_neighbors} "
-                f"(solver.max_neighbors, or more with splitting): the material is over-compressed or "
-                f"the setting too low"
+                f"a particle has {over} neighbours, more than its list's room of {room} "
+                f"(solver.max_neighbors, or more with splitting or solver.verlet_skin): the material is "
+                f"over-compressed or the setting too low"
             )
 
     # ------------------------------------------------------------ locality

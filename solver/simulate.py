@@ -161,6 +161,7 @@ class Simulation:
         count = 0
         self.binding_limits = collections.Counter()  # this frame's substeps by the limit that set their dt
         self.state.choose_loop_order(self._threads)  # at each frame's start: the same in a resumed run
+        self.grid.invalidate()  # and a fresh cell search (with a Verlet skin)
         if not self._primed:
             self.scheme.prime()
             self._primed = True
@@ -376,6 +377,13 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
         "loop_wall_s": round(wall, 3),
         "particle_steps_per_s": round(particle_steps / wall) if wall > 0 else None,
     } | sim.stats()
+    if sim.grid.has_skin:
+        log.info(
+            "neighbour lists: %d cell searches for %d builds (Verlet skin %.2f h)",
+            sim.grid.searches,
+            sim.grid.builds,
+            sim.grid.skin,
+        )
     phase_change = sim.term("phase_change")
     if phase_change is not None:
         pc = phase_change.summary()

@@ -79,6 +79,7 @@ class ParticleState:
         self._spread = ti.field(ti.i32, 2)  # whole blocks of dynamic particles, their stride
         self.spread_on = False
         self._n = 0
+        self.layout_version = 0  # raised whenever particles change index or count (NeighborGrid's skin)
         self._keep_order = ti.field(ti.i32, self.capacity)
         self._kept = ti.field(ti.i32, ())
         self.mask = ti.field(ti.i32, self.capacity)  # keep flags for compact() outside the terms' own
@@ -105,6 +106,7 @@ class ParticleState:
 
     @n.setter
     def n(self, value: int) -> None:
+        self.layout_version += 1  # particles added or removed: index-keyed data elsewhere is stale
         self._n = int(value)
         self._n_device[None] = self._n
         self.set_loop_order(self.spread_on)
@@ -181,6 +183,7 @@ class ParticleState:
         kernel of two loops for all of them, each field through a scratch field of its own (a few
         bytes per particle; a scratch shared per type would serialise the fields into two loops
         each, whose thread wakes dominate a small shot's reorder)."""
+        self.layout_version += 1  # particles moved to other indices
         missing = [f for f in fields if _scratch_key(f) not in self._scratch]
         if missing:  # one SNode tree for all of them, not one each
             fb = ti.FieldsBuilder()

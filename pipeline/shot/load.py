@@ -369,14 +369,15 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
     _check_map_colliders(path, spec, problems)
     # solver/assembly.py: the neighbour grid's cell stencil would visit one cell twice
     _, max_h = budget.spacings(spec)
+    search = max_h * (1.0 + spec.solver.skin)  # the cell search's radius
     d = spec.domain
     for a in range(3):
-        if d.periodic[a] and d.max[a] - d.min[a] < 2.5 * max_h:
+        if d.periodic[a] and d.max[a] - d.min[a] < 2.5 * search:
             problems.append(
                 ShotProblem(
                     path,
                     "domain.periodic",
-                    f"periodic axes at least 2.5 kernel supports long ({2.5 * max_h:g} m)",
+                    f"periodic axes at least 2.5 kernel supports (with solver.verlet_skin) long ({2.5 * search:g} m)",
                     f"axis {'xyz'[a]} is {d.max[a] - d.min[a]:g} m",
                 )
             )

@@ -197,6 +197,12 @@ class DfsphParams(Spec):
     cfl: Annotated[float, Field(gt=0, le=1.0)] = 0.5  # dt <= cfl spacing / max |v| (no sound speed)
 
 
+# the skin where it pays (docs/benchmarks.md, "A Verlet skin"): WCSPH's sound-bound substeps move a
+# particle ~1/50 of h, so a skin of h/5 serves several substeps per search; DFSPH's CFL-bound ones
+# move it 0.2 h, and the skin's extra pairs would cost every solver iteration
+VERLET_SKIN_AUTO = {"wcsph": 0.2, "dfsph": 0.0}
+
+
 class SolverSection(Spec):
     scheme: Literal["wcsph", "dfsph"] = "wcsph"
     kernel: Literal["mcg03", "cubic"] = "mcg03"
@@ -208,6 +214,10 @@ class SolverSection(Spec):
     dt_min: PositiveFloat = 1.0e-7  # the run stops with a diagnosis below this
     max_speed: PositiveFloat = 100.0  # m/s; faster is a runaway and stops the run
     reorder_every: Annotated[int, Field(ge=0)] = 25  # substeps between cell-order sorts; 0 = never
+    # neighbour lists for h + skin h_max, filtered each substep and searched again when a particle
+    # has moved skin h_max / 2 (solver/neighbors.py); 0 = a cell search every substep; "auto": the
+    # scheme's (VERLET_SKIN_AUTO)
+    verlet_skin: Annotated[float, Field(ge=0.0, le=1.0)] | Literal["auto"] = "auto"
     max_neighbors: Annotated[int, Field(ge=8, le=512)] = 96
     # heat terms: dt <= f rho c h^2 / k (explicit conduction), and dt <= this many kelvin (of
     # sensible-heat equivalent) divided by the fastest heating or cooling rate
@@ -220,6 +230,11 @@ class SolverSection(Spec):
     gravity: Vec3 = (0.0, -9.81, 0.0)
     wcsph: WcsphParams = WcsphParams()
     dfsph: DfsphParams = DfsphParams()
+
+    @property
+    def skin(self) -> float:
+        """The Verlet skin as a fraction of the largest support, "auto" resolved."""
+        return VERLET_SKIN_AUTO[self.scheme] if self.verlet_skin == "auto" else float(self.verlet_skin)
 
     @model_validator(mode="after")
     def _dt(self) -> SolverSection:

@@ -174,10 +174,11 @@ def test_cooling_along_a_contour_takes_the_melt_down_to_setting(cube_shot):
     def run(start_c, seconds):
         extra = f"set_margin_k = {margin}\n[terms.phase_change]\nlatent_heat = false\n"
         sim = simulation(cube_shot(contour_toml(line, **keys) + extra, phase="liquid", temperature_c=start_c))
-        x0 = dynamic(sim, "position")
+        x0 = dynamic(sim, "position")[np.argsort(dynamic(sim, "id"))]
         sim.advance_to(seconds, 1)
+        by_id = np.argsort(dynamic(sim, "id"))  # the cell-order sort moves particles to other indices
         off = np.hypot(x0[:, 2] - 0.004, x0[:, 1] - CENTRE)  # from the line (the cube lies along all of it)
-        return off, dynamic(sim, "temperature") - 273.15, dynamic(sim, "phase")
+        return off, dynamic(sim, "temperature")[by_id] - 273.15, dynamic(sim, "phase")[by_id]
 
     off, t, _ = run(64.0, 0.1)  # 2 K of cooling: still above the stop
     far, near = off > 0.0045, off < 0.0035

@@ -76,7 +76,6 @@ def test_spread_order_builds_the_same_lists():
     assert sum(map(len, lists[True])) > 10 * n_dynamic
 
 
-
 def test_a_rebuild_after_the_particles_moved_and_fewer_remain_equals_a_fresh_build():
     """A second build, after every particle moved and the count shrank (as after evaporation),
     gives the lists and cell counts of a grid that never built: nothing of the first is left."""
@@ -101,6 +100,7 @@ def test_a_rebuild_after_the_particles_moved_and_fewer_remain_equals_a_fresh_bui
     assert grid.cell_count.to_numpy().sum() == 1500
     ref = brute_force_neighbors(moved[:1500].astype(np.float64), arrays["h"][:1500], 300)
     assert [set(x) for x in lists(grid)] == ref
+
 
 def test_overflow_is_reported():
     from solver.neighbors import NeighborOverflow
@@ -129,16 +129,58 @@ def test_reorder_keeps_rows_together():
     assert np.all(np.diff(flat) >= 0)  # dynamic particles now in cell order
 
 
+def _nudge(state, arrays, n_boundary, step, seed):
+    """Every dynamic particle moved by up to `step` per axis (the boundary stays)."""
+    rng = np.random.default_rng(seed)
+    x = arrays["position"].copy()
+    x[n_boundary:] += rng.uniform(-step, step, x[n_boundary:].shape).astype(np.float32)
+    x = np.clip(x, 0.0, 0.999)
+    state.position.from_numpy(np.concatenate([x, np.zeros((10, 3), np.float32)]))
+    arrays["position"] = x
+    return x
+
+
 @pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True)])
-def test_occupied_query_equals_brute_force(periodic):
+def test_skin_lists_equal_brute_force_until_a_particle_moves_half_the_skin(periodic):
+    """With a Verlet skin the substeps' lists are the candidates filtered: exact after moves under
+    half the skin (no new search), and a move past it searches again."""
+    h, skin = 0.1, 0.3
+    state, arrays = make_state(300, 1700, h, seed=21)
+    grid = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, periodic=periodic, max_neighbors=200, skin=skin)
+    for k in range(4):
+        x = _nudge(state, arrays, 300, 0.2 * skin * h / np.sqrt(3), seed=k) if k else arrays["position"]
+        grid.build()
+        first, counts, nbrs = grid.first.to_numpy(), grid.neighbor_count.to_numpy(), grid.neighbors.to_numpy()
+        ref = brute_force_neighbors(x.astype(np.float64), arrays["h"], 300, periodic=periodic, period=(1, 1, 1))
+        assert [set(nbrs[first[i] : first[i] + counts[i]].tolist()) for i in range(300, 2000)] == ref
+    assert grid.searches == 1 and grid.builds == 4  # three substeps served by the filter
+    x = arrays["position"].copy()
+    x[700] += np.float32(0.6 * skin * h)  # past half the skin (it was about 0.35 of it away)
+    arrays["position"] = x
+    state.position.from_numpy(np.concatenate([x, np.zeros((10, 3), np.float32)]))
+    grid.build()
+    assert grid.searches == 2
+    state.n = 1900  # a count change (evaporation) searches again too
+    grid.build()
+    assert grid.searches == 3
+
+
+@pytest.mark.parametrize("skin", [0.0, 0.3])
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True)])
+def test_occupied_query_equals_brute_force(periodic, skin):
     """The grid's point query (the air-ghost test: any particle but one within a radius of a
-    point) agrees with brute force, for points inside, near and across the domain's faces."""
+    point) agrees with brute force, for points inside, near and across the domain's faces; with a
+    skin, also after the particles moved since the cells were searched."""
     import taichi as ti
 
     h, radius, exclude = 0.09, 0.03, 5
     state, arrays = make_state(300, 1700, h, seed=3)
-    grid = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, periodic=periodic, max_neighbors=200)
+    grid = NeighborGrid(state, (0, 0, 0), (1, 1, 1), h, periodic=periodic, max_neighbors=200, skin=skin)
     grid.build()
+    if skin:
+        _nudge(state, arrays, 0, 0.45 * skin * h / np.sqrt(3), seed=9)  # boundary particles too: the
+        grid.build()  # query sees every particle, so all of them must be where they now are
+        assert grid.searches == 1
     points = np.random.default_rng(1).uniform(-0.05, 1.05, (3000, 3)).astype(np.float32)
     query = ti.Vector.field(3, ti.f32, len(points))
     query.from_numpy(points)
@@ -162,3 +204,15 @@ def test_occupied_query_equals_brute_force(periodic):
         ref[m] = int((d < radius).any())
     np.testing.assert_array_equal(found.to_numpy(), ref)
     assert 0.05 < ref.mean() < 0.5  # both answers occur
+    if skin:  # every particle, queried where it now is: found, though many left their searched cell
+        at = ti.Vector.field(3, ti.f32, 2000)
+        at.from_numpy(arrays["position"])
+        hit = ti.field(ti.i32, 2000)
+
+        @ti.kernel
+        def ask_at():
+            for m in at:
+                hit[m] = grid.occupied(at[m], 1e-4, -1)
+
+        ask_at()
+        assert hit.to_numpy().all()

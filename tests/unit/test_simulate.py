@@ -62,6 +62,16 @@ def test_resume_equals_uninterrupted(uninterrupted, tmp_path):
     frames_equal(uninterrupted / "cache", tmp_path / "cache", range(1001, 1007))
 
 
+def test_resume_equals_uninterrupted_between_the_skins_searches(tmp_path):
+    """Without cell-order sorts (each forces a search), the Verlet skin's lists at a resumed frame
+    come from a search that the uninterrupted run must make there too (the frame's start)."""
+    never = ("--set", "solver.reorder_every=0")
+    assert run(tmp_path / "full", *never) == 0
+    assert run(tmp_path / "part", "--frames", "1001:1003", *never) == 0
+    assert run(tmp_path / "part", "--resume", *never) == 0
+    frames_equal(tmp_path / "full" / "cache", tmp_path / "part" / "cache", range(1001, 1007))
+
+
 def test_resume_after_a_killed_frame(uninterrupted, tmp_path):
     """A run killed mid-frame leaves a gap: resume restarts after the last complete frame."""
     shutil.copytree(uninterrupted / "cache", tmp_path / "cache")
