@@ -13,7 +13,7 @@ from pipeline.constants import ZERO_CELSIUS
 from pipeline.shot import LoadedShot
 
 from . import runtime
-from .layout import Layout, build_layout, calibrate_against_maps, solid_normals
+from .layout import Layout, build_layout, calibrate_relaxed, solid_normals
 from .parts import Role, hook_order
 
 
@@ -64,7 +64,7 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     arch = runtime.init(arch)
     spec = shot.spec
     sol = spec.solver
-    layout = build_layout(shot)
+    layout = build_layout(shot, calibrate=False)  # calibrated below, once the maps exist
     arrays, meta = (layout.arrays, {}) if restart is None else restart
     n_boundary = int(np.count_nonzero(arrays["phase"] == 2))
 
@@ -124,8 +124,8 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     walls = None  # a shot without map boundaries builds no table
     if box is not None or map_colliders:
         walls = BoundaryMaps(kernels, state.capacity, sol.support_factor, box, map_colliders, layout.max_h)
-        if restart is None:  # a resumed run reads its masses from the cache
-            calibrate_against_maps(spec, layout, walls.share_at)
+    if restart is None:  # a resumed run reads its masses from the cache
+        calibrate_relaxed(spec, layout, None if walls is None else walls.share_at)
     state.load(arrays, n_boundary)
     ctx = Context(
         state=state,

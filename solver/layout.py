@@ -41,7 +41,9 @@ def _relaxed(spec, i: int, pts, spacing: float, meshes: dict):
     return relaxation.relax(pts, spacing, obj.seeding, rng, obj.shape, meshes.get(("objects", i)), obstacles)
 
 
-def build_layout(shot: LoadedShot) -> Layout:
+def build_layout(shot: LoadedShot, calibrate: bool = True) -> Layout:
+    """`calibrate`: the relaxed objects' masses now (without map boundaries); the solver's assembly
+    calibrates once itself, after the maps exist (`calibrate_relaxed`)."""
     from . import seeding
 
     spec = shot.spec
@@ -171,7 +173,8 @@ def build_layout(shot: LoadedShot) -> Layout:
     b = _sort_by_cell(b, max_h)
     arrays = {k: np.concatenate([b[k], d[k]]) for k in d}
     nb = len(b["id"])
-    _calibrate_relaxed(spec, arrays, nb, rest, seeded_depth)
+    if calibrate:
+        _calibrate_relaxed(spec, arrays, nb, rest, seeded_depth)
     arrays["id"] = np.concatenate([np.arange(len(d["id"]), len(d["id"]) + nb), np.arange(len(d["id"]))]).astype(
         np.int64
     )
@@ -205,12 +208,11 @@ def _calibrate_relaxed(spec, arrays: dict, n_boundary: int, rest: list, depth: d
         )
 
 
-def calibrate_against_maps(spec, layout: Layout, boundary_share) -> None:
-    """The relaxed objects' masses again, now that the map boundaries exist (they are built after
-    the layout, from its meshes and support): a particle beside a map wall starts at rest density
-    as it does beside wall particles."""
-    rest = layout.rest_density
-    _calibrate_relaxed(spec, layout.arrays, layout.n_boundary, rest, layout.seeded_depth, boundary_share)
+def calibrate_relaxed(spec, layout: Layout, boundary_share=None) -> None:
+    """The relaxed objects' masses of a layout built with `calibrate=False`, with the map
+    boundaries' share where the shot has maps (they are built after the layout, from its meshes and
+    support): a particle beside a map wall starts at rest density as it does beside wall particles."""
+    _calibrate_relaxed(spec, layout.arrays, layout.n_boundary, layout.rest_density, layout.seeded_depth, boundary_share)
 
 
 def _sort_by_cell(arrays: dict, cell: float) -> dict:

@@ -274,11 +274,62 @@ class NeighborGrid:
             )
         return out
 
+    @ti.func
+    def _search(
+        self, out: ti.template(), room: ti.template(), pad: ti.template(), i: ti.i32, base: ti.i32, xi, hi
+    ) -> ti.i32:
+        """Particle i's list from the cells: every particle of the 125 within max(h_i, h_j) + pad."""
+        ci = self.cell_coord(xi)
+        count = 0
+        # the column's z-cells: z0..z1, and on a wrapped axis then 0..e across the seam (at
+        # most two contiguous runs, in the order of visiting the cells one by one; unrolling
+        # the five cells instead made a kernel that took 85 s to compile)
+        z0, z1, e = ci[2] - self.reach, ci[2] + self.reach, -1
+        if ti.static(self.periodic[2]):
+            if z0 < 0:
+                e = z1
+                z0 += self.dims[2]
+                z1 = self.dims[2] - 1
+            elif z1 >= self.dims[2]:
+                e = z1 - self.dims[2]
+                z1 = self.dims[2] - 1
+        else:
+            z0, z1 = ti.max(z0, 0), ti.min(z1, self.dims[2] - 1)
+        # a loop, not a static unroll of the 25 columns: that took 13 s of Taichi's
+        # compile for no measurable speed (28k dam break, build with density)
+        side = 2 * self.reach + 1
+        for column in range(side * side):
+            d = ti.math.ivec2(column // side - self.reach, column % side - self.reach)
+            r = self._column(ci, d, z0, z1)
+            count = self._append(out, room, pad, i, base, xi, hi, r[0], r[1], count)
+            if ti.static(self.periodic[2]):
+                r2 = self._column(ci, d, 0, e)  # a second name: reusing r read stale bounds (Taichi 1.7.4)
+                count = self._append(out, room, pad, i, base, xi, hi, r2[0], r2[1], count)
+        return count
+
+    @ti.func
+    def _filter(self, i: ti.i32, base: ti.i32, xi, hi) -> ti.i32:
+        """Particle i's list from its skin candidates: those within max(h_i, h_j), branch-free as
+        `_append`."""
+        s = self.state
+        count = 0
+        c0 = self.candidate_first[i]
+        for p in range(c0, c0 + self.candidate_count[i]):
+            j = self.candidates[p]
+            d = self.offset(xi, s.position[j])
+            hij = hi
+            if ti.static(not self.uniform_h):
+                hij = ti.max(hi, s.h[j])
+            self.neighbors[base + ti.min(count, self.max_neighbors - 1)] = j
+            count += ti.cast(d.dot(d) < hij * hij, ti.i32)
+        return count
+
     @ti.kernel
-    def _lists(self, visit: ti.template(), candidates: ti.template()):
+    def _lists(self, visit: ti.template(), candidates: ti.template(), filtered: ti.template()):
         # `visit` is a bool, the visitor an attribute: a visitor object as a template argument would
         # keep this kernel out of Taichi's offline cache (every run would compile it again).
-        # `candidates`: the skin's lists (h + pad, no visit) instead of the neighbour lists
+        # `candidates`: the skin's lists (h + pad, no visit) instead of the neighbour lists;
+        # `filtered`: the neighbour lists from the skin's candidates instead of the cells
         out, room, pad, first, counts = ti.static(*self._targets[candidates])
         self.overflow[None] = 0
         s = self.state
@@ -288,32 +339,11 @@ class NeighborGrid:
             for i in range(s.n_boundary + b * LIST_BLOCK, ti.min(s.n_boundary + (b + 1) * LIST_BLOCK, s.n)):
                 xi = s.position[i]
                 hi = s.h[i]
-                ci = self.cell_coord(xi)
                 count = 0
-                # the column's z-cells: z0..z1, and on a wrapped axis then 0..e across the seam (at
-                # most two contiguous runs, in the order of visiting the cells one by one; unrolling
-                # the five cells instead made a kernel that took 85 s to compile)
-                z0, z1, e = ci[2] - self.reach, ci[2] + self.reach, -1
-                if ti.static(self.periodic[2]):
-                    if z0 < 0:
-                        e = z1
-                        z0 += self.dims[2]
-                        z1 = self.dims[2] - 1
-                    elif z1 >= self.dims[2]:
-                        e = z1 - self.dims[2]
-                        z1 = self.dims[2] - 1
+                if ti.static(filtered):
+                    count = self._filter(i, base, xi, hi)
                 else:
-                    z0, z1 = ti.max(z0, 0), ti.min(z1, self.dims[2] - 1)
-                # a loop, not a static unroll of the 25 columns: that took 13 s of Taichi's
-                # compile for no measurable speed (28k dam break, build with density)
-                side = 2 * self.reach + 1
-                for column in range(side * side):
-                    d = ti.math.ivec2(column // side - self.reach, column % side - self.reach)
-                    r = self._column(ci, d, z0, z1)
-                    count = self._append(out, room, pad, i, base, xi, hi, r[0], r[1], count)
-                    if ti.static(self.periodic[2]):
-                        r2 = self._column(ci, d, 0, e)  # a second name: reusing r read stale bounds (Taichi 1.7.4)
-                        count = self._append(out, room, pad, i, base, xi, hi, r2[0], r2[1], count)
+                    count = self._search(out, room, pad, i, base, xi, hi)
                 if count > room:
                     ti.atomic_max(self.overflow[None], count)
                     count = room
@@ -324,40 +354,9 @@ class NeighborGrid:
                 if ti.static(visit):  # the visitor walks the finished list while it is hot (the density pass)
                     self._visit(i, xi, hi)
                 base += count
-
-    @ti.kernel
-    def _filter(self, visit: ti.template()):
-        """The skin's substep: each particle's candidates within max(h_i, h_j) become its list (the
-        same slots as a search would fill), then the visitor walks it; the cells' positions are
-        brought up to date for `occupied`."""
-        self.overflow[None] = 0
-        s = self.state
-        for turn in range((s.n - s.n_boundary + LIST_BLOCK - 1) // LIST_BLOCK):
-            b = s.spread_run(turn, LIST_BLOCK)
-            base = b * LIST_BLOCK * self.max_neighbors
-            for i in range(s.n_boundary + b * LIST_BLOCK, ti.min(s.n_boundary + (b + 1) * LIST_BLOCK, s.n)):
-                xi = s.position[i]
-                hi = s.h[i]
-                count = 0
-                c0 = self.candidate_first[i]
-                for p in range(c0, c0 + self.candidate_count[i]):
-                    j = self.candidates[p]
-                    d = self.offset(xi, s.position[j])
-                    hij = hi
-                    if ti.static(not self.uniform_h):
-                        hij = ti.max(hi, s.h[j])
-                    self.neighbors[base + ti.min(count, self.max_neighbors - 1)] = j
-                    count += ti.cast(d.dot(d) < hij * hij, ti.i32)
-                if count > self.max_neighbors:
-                    ti.atomic_max(self.overflow[None], count)
-                    count = self.max_neighbors
-                self.first[i] = base
-                self.neighbor_count[i] = count
-                if ti.static(visit):
-                    self._visit(i, xi, hi)
-                base += count
-        for k in range(s.n):
-            self.sorted_position[k] = s.position[self.sorted[k]]
+        if ti.static(filtered):  # the cells stay the last search's; `occupied` reads current positions
+            for k in range(s.n):
+                self.sorted_position[k] = s.position[self.sorted[k]]
 
     @ti.kernel
     def _largest_move(self):
@@ -438,16 +437,16 @@ class NeighborGrid:
         self.builds += 1
         if not self.has_skin:
             self._sort_cells()
-            self._lists(visit, False)
+            self._lists(visit, False, False)
             self._check_overflow(self.max_neighbors)
             return
         if self._searched_version != self.state.layout_version or self._moved_too_far():
             self._sort_cells()
-            self._lists(False, True)
+            self._lists(False, True, False)
             self._check_overflow(self.max_candidates)
             self._searched_version = self.state.layout_version
             self.searches += 1
-        self._filter(visit)
+        self._lists(visit, False, True)
         self._check_overflow(self.max_neighbors)
 
     def invalidate(self) -> None:

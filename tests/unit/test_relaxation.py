@@ -93,20 +93,24 @@ def test_no_lattice_is_left(relaxed, lattice):
     assert nearest.min() > 0.7 and 0.9 < nearest.mean() < 1.05
 
 
+def _solid_sums(everything: np.ndarray, at: np.ndarray, h: float) -> np.ndarray:
+    """Σ_j W(r_ij, h) over every particle, at the points `at`: in an all-solid neighbourhood every
+    neighbour (solid or boundary) carries the particle's own mass, so ρ_i = m_i × this."""
+    return np.array(
+        [
+            seeding.kernel_w("mcg03", np.linalg.norm(everything[n] - xi, axis=1), h).sum()
+            for xi, n in zip(at, cKDTree(everything).query_ball_point(at, h))
+        ]
+    )
+
+
 def test_no_relaxed_particle_starts_compressed_and_the_interior_is_near_rest_density(shot_file):
     shot = load_shot(shot_file)
     layout = build_layout(shot)
     x, nb = layout.arrays["position"].astype(float), layout.n_boundary
     mass, h = layout.arrays["mass"][nb:].astype(float), float(layout.arrays["h"][nb])
     mine = x[nb:]
-    # an all-solid neighbourhood: every neighbour (solid or boundary) carries the particle's own mass
-    sums = np.array(
-        [
-            seeding.kernel_w("mcg03", np.linalg.norm(x[n] - xi, axis=1), h).sum()
-            for xi, n in zip(mine, cKDTree(x).query_ball_point(mine, h))
-        ]
-    )
-    density = mass * sums
+    density = mass * _solid_sums(x, mine, h)
     rest = shot.materials["wax"].density
     deep = -seeding.signed_distance(shot.spec.objects[0].shape, mine) > h
     assert density.max() <= rest * (1 + 1e-4)  # nothing compressed: a melting particle has room
@@ -123,7 +127,7 @@ def test_relaxed_seeding_is_deterministic_and_follows_the_seed(shot_file, relaxe
 
 def test_relaxed_particles_beside_map_colliders_start_at_rest_density(shot_file):
     """With the rod and the plate as maps no boundary particle is in the sums: the maps' share
-    ρ0 Φ stands in their place, and the masses are calibrated with it (layout.calibrate_against_maps).
+    ρ0 Φ stands in their place, and the masses are calibrated with it (layout.calibrate_relaxed).
     The masses are the solver's, Φ the assembled maps' own sample; the sums are the solid's, as in
     the test above."""
     from solver.simulate import Simulation
@@ -136,14 +140,8 @@ def test_relaxed_particles_beside_map_colliders_start_at_rest_density(shot_file)
     x, mass = s.position.to_numpy()[: s.n].astype(float), s.mass.to_numpy()[: s.n].astype(float)
     h = float(s.h.to_numpy()[0])
     phi = sim.ctx.walls.share_at(x, h)
-    sums = np.array(
-        [
-            seeding.kernel_w("mcg03", np.linalg.norm(x[n] - xi, axis=1), h).sum()
-            for xi, n in zip(x, cKDTree(x).query_ball_point(x, h))
-        ]
-    )
     rest = shot.materials["wax"].density
-    density = mass * sums + rest * phi
+    density = mass * _solid_sums(x, x, h) + rest * phi
     beside = phi > 0.05  # the particles the maps reach
     assert beside.sum() > 100
     assert density.max() <= rest * (1 + 1e-4), density.max()  # without the maps' Φ: 7 % over
