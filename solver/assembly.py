@@ -5,6 +5,7 @@ what the grid and the state must provide comes from the parts' declarations (sol
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,9 +13,11 @@ import numpy as np
 from pipeline.constants import ZERO_CELSIUS
 from pipeline.shot import LoadedShot
 
-from . import runtime
+from . import loops, runtime
 from .layout import Layout, build_layout, calibrate_relaxed, solid_normals
 from .parts import Role, hook_order
+
+log = logging.getLogger("tallow")
 
 
 @dataclass
@@ -67,6 +70,8 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     layout = build_layout(shot, calibrate=False)  # calibrated below, once the maps exist
     arrays, meta = (layout.arrays, {}) if restart is None else restart
     n_boundary = int(np.count_nonzero(arrays["phase"] == 2))
+    if loops.choose(sol.loops, arch, len(arrays["id"])):  # before any of this simulation's kernels compiles
+        log.info("particle loops inline (%d particles; [solver] loops = %r)", len(arrays["id"]), sol.loops)
 
     selected = selected_classes(spec.terms.enabled())
     term_classes = [cls for _, cls in selected]

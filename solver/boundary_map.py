@@ -11,7 +11,7 @@ Where a map collider overlaps the box's walls or another map collider the overla
 import numpy as np
 import taichi as ti
 
-from . import seeding
+from . import loops, seeding
 from .collider_map import ColliderMaps
 from .wall_map import BoxWallMap, adhesion_table, cached_tables, calibrated_drag_table, surface_offset
 
@@ -110,6 +110,7 @@ class BoundaryMaps:
     def _share_at(
         self, x: ti.types.ndarray(dtype=ti.math.vec3, ndim=1), h: ti.f32, out: ti.types.ndarray(dtype=ti.f32, ndim=1)
     ):
+        ti.loop_config(serialize=loops.inline)
         for k in range(x.shape[0]):
             phi, _ = self.sample(x[k], h)
             out[k] = phi

@@ -24,6 +24,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import loops
 from .state import SPREAD_BLOCK
 
 SCAN_BLOCK = 4096  # cells per block of the two-level prefix sum
@@ -139,6 +140,7 @@ class NeighborGrid:
     def mark_inside(self, keep: ti.template()):
         """keep[i] = 1 for the dynamic particles inside the grid's box, 0 for the others."""
         s = self.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             keep[i] = self.inside(s.position[i])
 
@@ -174,8 +176,10 @@ class NeighborGrid:
     # ------------------------------------------------------------ build
     @ti.kernel
     def _count(self, n: ti.i32):
+        ti.loop_config(serialize=loops.inline)
         for c in range(self.n_cells):
             self.cell_count[c] = 0
+        ti.loop_config(serialize=loops.inline)
         for i in range(n):
             c = self.flat(self.cell_coord(self.state.position[i]))
             self.particle_cell[i] = c
@@ -184,6 +188,7 @@ class NeighborGrid:
     @ti.kernel
     def _scan_and_place(self, n: ti.i32):
         # exclusive prefix sum of the counts: block sums in parallel, block offsets serially
+        ti.loop_config(serialize=loops.inline)
         for b in range(self.n_blocks):
             total = 0
             for c in range(b * SCAN_BLOCK, ti.min((b + 1) * SCAN_BLOCK, self.n_cells)):
@@ -195,16 +200,19 @@ class NeighborGrid:
                 self.block_offset[0] = 0
             else:
                 self.block_offset[b] = self.block_offset[b - 1] + self.block_sum[b - 1]
+        ti.loop_config(serialize=loops.inline)
         for b in range(self.n_blocks):
             start = self.block_offset[b]
             for c in range(b * SCAN_BLOCK, ti.min((b + 1) * SCAN_BLOCK, self.n_cells)):
                 self.cell_start[c] = start
                 start += self.cell_count[c]
         self.cell_start[self.n_cells] = n
+        ti.loop_config(serialize=loops.inline)
         for i in range(n):
             self.sorted[self.cell_start[self.particle_cell[i]] + self.rank[i]] = i
         # ascending index inside every cell (a handful each): the order of every neighbour sum is
         # then the same on every run and backend, as a serial placement would give
+        ti.loop_config(serialize=loops.inline)
         for c in range(self.n_cells):
             a, b = self.cell_start[c], self.cell_start[c + 1]
             for k in range(a + 1, b):
@@ -214,6 +222,7 @@ class NeighborGrid:
                     self.sorted[m] = self.sorted[m - 1]
                     m -= 1
                 self.sorted[m] = v
+        ti.loop_config(serialize=loops.inline)
         for k in range(n):
             self.sorted_position[k] = self.state.position[self.sorted[k]]
             if ti.static(not self.uniform_h):
@@ -333,6 +342,7 @@ class NeighborGrid:
         out, room, pad, first, counts = ti.static(*self._targets[candidates])
         self.overflow[None] = 0
         s = self.state
+        ti.loop_config(serialize=loops.inline)
         for turn in range((s.n - s.n_boundary + LIST_BLOCK - 1) // LIST_BLOCK):  # parallel over blocks
             b = s.spread_run(turn, LIST_BLOCK)  # balanced over the threads (ParticleState.spread)
             base = b * LIST_BLOCK * room
@@ -355,6 +365,7 @@ class NeighborGrid:
                     self._visit(i, xi, hi)
                 base += count
         if ti.static(filtered):  # the cells stay the last search's; `occupied` reads current positions
+            ti.loop_config(serialize=loops.inline)
             for k in range(s.n):
                 self.sorted_position[k] = s.position[self.sorted[k]]
 
@@ -364,6 +375,7 @@ class NeighborGrid:
         across a periodic face reads as a long move: a search follows, as it must)."""
         s = self.state
         self.moved[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             d = s.position[i] - self.searched_position[i]
             ti.atomic_max(self.moved[None], d.dot(d))
@@ -381,6 +393,7 @@ class NeighborGrid:
     def revisit(self):
         """The attached visitor over the lists of the last build (positions unchanged since)."""
         s = self.state
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             self._visit(i, s.position[i], s.h[i])

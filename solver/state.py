@@ -27,7 +27,7 @@ from taichi.lang import impl
 
 from pipeline.cache import PHASES
 
-from . import transfer
+from . import loops, transfer
 
 SPREAD_BLOCK = 2048  # particles per block of the spread order: a block's neighbours stay hot in
 # cache (forced on a uniform 28k DFSPH flow it still costs ~6 % per substep)
@@ -263,9 +263,11 @@ def _scratch_key(f) -> tuple:
 def _permute(fields: ti.template(), scratch: ti.template(), order: ti.template(), first: ti.i32, end: ti.i32):
     # the two top-level loops are two parallel tasks, run in order: every field is read whole
     # into its scratch before any is written back
+    ti.loop_config(serialize=loops.inline)
     for k in range(first, end):
         for f in ti.static(range(len(fields))):
             scratch[f][k] = fields[f][order[k]]
+    ti.loop_config(serialize=loops.inline)
     for k in range(first, end):
         for f in ti.static(range(len(fields))):
             fields[f][k] = scratch[f][k]

@@ -12,6 +12,8 @@ matrices n·m (row-major).
 import numpy as np
 import taichi as ti
 
+from . import loops
+
 _NP = {ti.f32: np.float32, ti.f64: np.float64, ti.i32: np.int32, ti.i64: np.int64}
 
 
@@ -69,6 +71,7 @@ def read(fields, count: int) -> list[np.ndarray]:
 
 @ti.kernel
 def _fill(table: ti.types.ndarray(), fields: ti.template(), layout: ti.template(), count: ti.i32):
+    ti.loop_config(serialize=loops.inline)
     for i in range(count):
         for f in ti.static(range(len(fields))):
             column, rows, cols = ti.static(layout[f])
@@ -84,6 +87,7 @@ def _fill(table: ti.types.ndarray(), fields: ti.template(), layout: ti.template(
 
 @ti.kernel
 def _copy(table: ti.types.ndarray(), fields: ti.template(), layout: ti.template(), count: ti.i32):
+    ti.loop_config(serialize=loops.inline)
     for i in range(count):
         for f in ti.static(range(len(fields))):
             column, rows, cols = ti.static(layout[f])

@@ -17,6 +17,8 @@ its centre distance would hide a particle by sin θ × spacing.
 import numpy as np
 import taichi as ti
 
+from . import loops
+
 FAR = 1.0e30
 
 
@@ -67,27 +69,32 @@ class CubeDepthMap:
 
     @ti.kernel
     def clear(self):
+        ti.loop_config(serialize=loops.inline)
         for k, f, x, y in self.depth:
             self.depth[k, f, x, y] = FAR
 
     @ti.kernel
     def restore_static(self):
+        ti.loop_config(serialize=loops.inline)
         for k, f, x, y in self.depth:
             self.depth[k, f, x, y] = self.static[k, f, x, y]
 
     @ti.kernel
     def keep_static(self):
+        ti.loop_config(serialize=loops.inline)
         for k, f, x, y in self.depth:
             self.static[k, f, x, y] = self.depth[k, f, x, y]
 
     @ti.kernel
     def rasterise(self, first: ti.i32, end: ti.i32):
         s = self.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(first, end):
             self._splat(s.position[i], self.splat * s.radius[i])
 
     @ti.kernel
     def rasterise_occluders(self):
+        ti.loop_config(serialize=loops.inline)
         for i in range(self.occluder_count):
             self._splat(self.occluder[i], self.splat * self.occluder_radius[i])
 

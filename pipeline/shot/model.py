@@ -227,6 +227,9 @@ class SolverSection(Spec):
     # as the heat limits (conduction, heating) and the frame allow, spanning several flow substeps
     # (heat changes on a slower time scale than the melt moves)
     heat_step: Literal["substep", "own"] = "substep"
+    # where the particle loops run on a CPU: "inline" on the launching thread (no thread-pool
+    # hand-off per loop), "pool" on Taichi's threads, "auto" inline for small shots (solver/loops.py)
+    loops: Literal["auto", "inline", "pool"] = "auto"
     gravity: Vec3 = (0.0, -9.81, 0.0)
     wcsph: WcsphParams = WcsphParams()
     dfsph: DfsphParams = DfsphParams()

@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import taichi as ti
 
+from .. import loops
 from ..contact import contact
 from ..parts import Part
 from ..services.object_tables import ObjectTables
@@ -140,6 +141,7 @@ class SchemeBase(Part):
         """One force contribution at one particle (diagnosis after a blow-up)."""
         s, g = self.ctx.state, self.ctx.grid
         a = ti.math.vec3(0.0)
+        ti.loop_config(serialize=loops.inline)
         for p in range(g.first[i], g.end(i)):
             j = g.neighbors[p]
             rij = g.offset(s.position[i], s.position[j])
@@ -151,6 +153,7 @@ class SchemeBase(Part):
     @ti.kernel
     def integrate_velocity(self, dt: ti.f32):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
                 s.velocity[i] += s.accel[i] * dt
@@ -158,6 +161,7 @@ class SchemeBase(Part):
     @ti.kernel
     def integrate_position(self, dt: ti.f32):
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == LIQUID:
@@ -173,6 +177,7 @@ class SchemeBase(Part):
         self._bad[None] = -1
         self._outside[None] = 0
         self._outside_particle[None] = -1
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):  # 0-D targets: Taichi reduces these per thread, no contention
             v2 = s.velocity[i].norm_sqr()
             a2 = s.accel[i].norm_sqr()

@@ -40,6 +40,7 @@ import taichi as ti
 
 from pipeline.cache import Attribute
 
+from .. import loops
 from ..parts import Part
 from ..state import LIQUID
 from .base import SchemeBase
@@ -157,6 +158,7 @@ class Dfsph(SchemeBase):
         mean s over the liquid (the density solve: dimensionless; the divergence solve: × dt)."""
         s, g, t = self.ctx.state, self.ctx.grid, self.tables
         self.err[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             step = 0.0  # solids keep a zero step: correct() then needs no phase test per pair
@@ -188,6 +190,7 @@ class Dfsph(SchemeBase):
         """v_i −= Δt Σ V_j (κ_i + κ_j) ∇W_ij with κ this iteration's step, or (warm) the last substep's
         increments scaled, for particles that the last residual found compressed (step > 0)."""
         s, g, t = self.ctx.state, self.ctx.grid, self.tables
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == LIQUID:
@@ -198,6 +201,7 @@ class Dfsph(SchemeBase):
                 if ti.static(self.ctx.has_wall_map):  # map walls take κ_i once, as solid particles
                     dv += ki * self.ctx.walls.grad[i]
                 s.dfsph_dv[i] = -dt * dv
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
                 s.velocity[i] += s.dfsph_dv[i]
@@ -232,6 +236,7 @@ class Dfsph(SchemeBase):
     @ti.kernel
     def reset(self, density: ti.template()):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if ti.static(density):
                 s.pressure[i] = 0.0
@@ -275,6 +280,7 @@ class Dfsph(SchemeBase):
     def forces(self):
         s, g = self.ctx.state, self.ctx.grid
         self._own_a2[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             a = ti.math.vec3(0.0)

@@ -20,6 +20,7 @@ import taichi as ti
 
 from pipeline.shot import ShotError, ShotProblem
 
+from .. import loops
 from ..state import LIQUID
 from .base import SchemeBase
 
@@ -75,10 +76,12 @@ class Wcsph(SchemeBase):
     @ti.kernel
     def pressure(self):
         s, tables = self.ctx.state, self.tables
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
                 s.pressure[i] = self.eos(s.density[i], tables.rest_density[s.object[i]])
         if ti.static(self.has_ghost):
+            ti.loop_config(serialize=loops.inline)
             for j in range(s.n):
                 if s.phase[j] != LIQUID:
                     l = self.ghost.nearest_liquid(j)
@@ -108,6 +111,7 @@ class Wcsph(SchemeBase):
     @ti.kernel
     def accelerations(self):
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             a = ti.math.vec3(0.0)

@@ -23,7 +23,7 @@ import taichi as ti
 from pipeline.cache import Attribute
 from pipeline.constants import ZERO_CELSIUS
 
-from .. import transfer
+from .. import loops, transfer
 from ..parts import Phase, Service
 from ..state import LIQUID
 
@@ -141,6 +141,7 @@ class HeatBudget(Service):
         """h from T and phase: a liquid at T holds L + c (T − T_m), a solid c (T − T_m) (a solid
         forced above T_m counts that heat toward melting). T is then re-derived from h."""
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             o = s.object[i]
             c = ti.cast(self.tables.specific_heat[o], ti.f64)
@@ -165,6 +166,7 @@ class HeatBudget(Service):
     def _apply(self, dt: ti.f32):
         s = self.ctx.state
         self.max_rate[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             o = s.object[i]
             rate = s.heat_rate[i]

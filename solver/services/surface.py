@@ -19,6 +19,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from .. import loops
 from ..parts import Phase, Service
 
 
@@ -55,6 +56,7 @@ class SurfaceField(Service):
     @ti.kernel
     def _surface(self):
         s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             hi = s.h[i]

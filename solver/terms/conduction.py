@@ -26,6 +26,7 @@ import taichi as ti
 
 from pipeline.shot.terms.conduction import ConductionParams
 
+from .. import loops
 from ..parts import Phase, Role
 from ..seeding import kernel_derivative, kernel_w, unit_lattice
 from ..services.heat_budget import HeatBudget
@@ -83,6 +84,7 @@ class Conduction(Term):
     @ti.kernel
     def conduct(self):
         s, g, k, t = self.ctx.state, self.ctx.grid, self.ctx.kernels, self.budget.tables
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             ki = t.conductivity[s.object[i]]

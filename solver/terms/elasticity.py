@@ -35,6 +35,7 @@ import taichi as ti
 from pipeline.constants import ZERO_CELSIUS
 from pipeline.shot.terms.elasticity import ElasticityParams
 
+from .. import loops
 from ..contact import contact
 from ..parts import Phase
 from ..state import BOUNDARY, LIQUID, SOLID
@@ -159,6 +160,7 @@ class Elasticity(Term):
     @ti.kernel
     def _locate(self):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             sl = -1
             pid = s.id[i]
@@ -172,6 +174,7 @@ class Elasticity(Term):
         """Mirror clamp: an anchored particle takes the negated displacement and velocity of its
         partner, the free particle at its reflection through the clamp face."""
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for a in range(self.count):
             b = self.mirror[a]
             if b >= 0:
@@ -198,6 +201,7 @@ class Elasticity(Term):
     def _stress(self):
         s = self.ctx.state
         self.max_strain[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for a in range(self.count):
             i = self.index[a]
             F = ti.Matrix.zero(ti.f32, 3, 3)
@@ -218,6 +222,7 @@ class Elasticity(Term):
     @ti.kernel
     def _forces(self, dt: ti.f32):
         s, k = self.ctx.state, self.ctx.kernels
+        ti.loop_config(serialize=loops.inline)
         for a in range(self.count):
             i = self.index[a]
             acc = ti.math.vec3(0.0)
@@ -240,6 +245,7 @@ class Elasticity(Term):
                             f += kij * err
                 acc = f / s.mass[i] + self.gravity
             self.accel[a] = acc
+        ti.loop_config(serialize=loops.inline)
         for a in range(self.count):
             i = self.index[a]
             if s.phase[i] != LIQUID:
@@ -251,6 +257,7 @@ class Elasticity(Term):
     @ti.kernel
     def _move(self, dt: ti.f32):
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for a in range(self.count):
             i = self.index[a]
             if s.phase[i] != LIQUID and self.anchored[a] == 0:

@@ -16,6 +16,7 @@ import taichi as ti
 from pipeline.constants import STEFAN_BOLTZMANN, ZERO_CELSIUS
 from pipeline.shot.terms.emission import EmissionParams
 
+from .. import loops
 from ..parts import Phase, Role
 from ..services.heat_budget import HeatBudget
 from ..services.surface import SurfaceField
@@ -42,6 +43,7 @@ class Emission(Term):
     def emit(self):
         s, t = self.ctx.state, self.budget.tables
         ta4 = self.ambient**4
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             a = s.surface_area[i]
             if a > 0.0:

@@ -26,6 +26,7 @@ import taichi as ti
 
 from pipeline.shot.terms.ghost import GhostParams
 
+from .. import loops
 from ..parts import Phase
 from ..services.object_tables import ObjectTables
 from ..state import LIQUID
@@ -82,9 +83,11 @@ class GhostSph(Term):
     @ti.kernel
     def _nearest(self):
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for j in range(s.n):
             if s.phase[j] != LIQUID:
                 s.nearest_key[j] = ti.i64(NO_LIQUID)
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == LIQUID:
@@ -94,6 +97,7 @@ class GhostSph(Term):
                         r = g.offset(s.position[i], s.position[j]).norm()
                         q = ti.cast(r / s.h[i] * 16777216.0, ti.i64)
                         ti.atomic_min(s.nearest_key[j], (q << ti.i64(KEY_BITS)) | ti.cast(i, ti.i64))
+        ti.loop_config(serialize=loops.inline)
         for j in range(s.n):
             if s.phase[j] != LIQUID and s.nearest_key[j] != ti.i64(NO_LIQUID):
                 l = ti.cast(s.nearest_key[j] & ti.i64(0xFFFFFFFF), ti.i32)
@@ -114,6 +118,7 @@ class GhostSph(Term):
     @ti.kernel
     def _ghost_velocity(self):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for j in range(s.n):
             if s.phase[j] != LIQUID:
                 l = self.nearest_liquid(j)

@@ -37,6 +37,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from .. import loops
 from ..state import LIQUID
 from .base import Term
 from .viscosity import ExplicitViscosity
@@ -124,6 +125,7 @@ class ImplicitViscosity(ExplicitViscosity):
         scale2 = ti.cast(0.0, ti.f64)
         rr = ti.cast(0.0, ti.f64)
         rz = ti.cast(0.0, ti.f64)
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             res = ti.math.vec3(0.0)
@@ -158,6 +160,7 @@ class ImplicitViscosity(ExplicitViscosity):
             self.z[i] = z
             self.p[i] = ti.math.vec3(0.0)  # iterate() makes p = z + 0 p on the first iteration
         if ti.static(forward):
+            ti.loop_config(serialize=loops.inline)
             for i in range(s.n_boundary, s.n):
                 if s.phase[i] == LIQUID:
                     s.velocity[i] += self.r[i] / s.mass[i]
@@ -171,10 +174,12 @@ class ImplicitViscosity(ExplicitViscosity):
         p = z + β p, Ap and p·Ap, α = r·z / p·Ap, v += α p, r −= α Ap, z = P r, then β = r·z new / old.
         Returns (r·r, p·Ap); a p·Ap that is not positive leaves v and r as they were (α = 0)."""
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
                 self.p[i] = self.z[i] + ti.cast(self.sums[BETA], ti.f32) * self.p[i]
         pap = ti.cast(0.0, ti.f64)
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             out = ti.math.vec3(0.0)
@@ -197,6 +202,7 @@ class ImplicitViscosity(ExplicitViscosity):
             self.sums[ALPHA] = self.sums[RZ] / pap
         rz = ti.cast(0.0, ti.f64)
         rr = ti.cast(0.0, ti.f64)
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
                 alpha = ti.cast(self.sums[ALPHA], ti.f32)

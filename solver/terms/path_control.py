@@ -39,6 +39,7 @@ import taichi as ti
 
 from pipeline.shot.terms.control import PathControlParams
 
+from .. import loops
 from ..curves import build_curve
 from ..parts import Phase
 from ..state import LIQUID
@@ -160,6 +161,7 @@ class PathControl(Term):
     @ti.kernel
     def control_forces(self):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             fc = ti.math.vec3(0.0)
             if s.phase[i] == LIQUID and self.is_control(i):
@@ -180,6 +182,7 @@ class PathControl(Term):
     def steer(self, dt: ti.f32):
         s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
         self.max_a2[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == LIQUID:

@@ -23,6 +23,7 @@ import taichi as ti
 
 from pipeline.shot.terms.phase_change import PhaseChangeParams
 
+from .. import loops
 from ..parts import Phase, Role
 from ..services.heat_budget import HeatBudget
 from ..state import LIQUID, SOLID
@@ -65,6 +66,7 @@ class PhaseChange(Term):
         self.vapour[None] = 0
         self.vapour_mass[None] = 0.0
         self.vapour_energy[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             o = s.object[i]
             h = s.enthalpy[i]
@@ -117,6 +119,7 @@ class PhaseChange(Term):
         near, else points against gravity: every solid particle has a normal for the contact and
         ghost-velocity terms."""
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == SOLID:

@@ -22,6 +22,7 @@ import taichi as ti
 
 from pipeline.shot.terms.radiation import RadiationParams
 
+from .. import loops
 from ..parts import Phase, Role
 from ..services.heat_budget import HeatBudget
 from ..services.surface import SurfaceField
@@ -77,6 +78,7 @@ class Radiation(Term):
     @ti.kernel
     def irradiate(self):
         s, t, m = self.ctx.state, self.budget.tables, self.map
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             q = 0.0
             absorb = t.absorption[s.object[i]]

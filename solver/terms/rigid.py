@@ -36,7 +36,7 @@ import taichi as ti
 
 from pipeline.shot.terms.rigid import RigidRemnantsParams
 
-from .. import transfer
+from .. import loops, transfer
 from ..parts import Phase
 from ..state import LIQUID, SOLID
 from .base import Term
@@ -194,6 +194,7 @@ class RigidRemnants(Term):
     @ti.kernel
     def _locate(self):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             k = s.rigid_slot[i]
             if k >= 0:
@@ -206,6 +207,7 @@ class RigidRemnants(Term):
     def _reactions(self):
         """f_k of every cluster particle: the liquid's reaction, gathered over its neighbours."""
         s, g, sc = self.ctx.state, self.ctx.grid, self.ctx.scheme
+        ti.loop_config(serialize=loops.inline)
         for k in range(s.n_boundary, s.n):
             f = ti.math.vec3(0.0)
             if s.rigid_slot[k] >= 0 and s.phase[k] == SOLID:
@@ -230,6 +232,7 @@ class RigidRemnants(Term):
     @ti.kernel
     def _accelerate(self, dt: ti.f32):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for c in range(self.count):
             force = self.mass[c] * self.gravity
             torque = ti.math.vec3(0.0)
@@ -249,6 +252,7 @@ class RigidRemnants(Term):
     @ti.func
     def _particle_velocities(self):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for c in range(self.count):
             for m in range(self.start[c], self.start[c + 1]):
                 k = self.member[m]
@@ -258,6 +262,7 @@ class RigidRemnants(Term):
     @ti.func
     def _place(self):
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for c in range(self.count):
             rot = quat_matrix(self.quat[c])
             for m in range(self.start[c], self.start[c + 1]):
@@ -268,6 +273,7 @@ class RigidRemnants(Term):
 
     @ti.kernel
     def _move(self, dt: ti.f32):
+        ti.loop_config(serialize=loops.inline)
         for c in range(self.count):
             self.centre[c] += dt * self.vel[c]
             w = self.omega[c]
@@ -291,6 +297,7 @@ class RigidRemnants(Term):
         (colliders, walls, another object's solid or another cluster), by the liquid's contact
         rule: its centre stays a particle radius outside that solid along the solid's normal."""
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for k in range(s.n_boundary, s.n):
             push = ti.math.vec3(0.0)
             if s.rigid_slot[k] >= 0 and s.phase[k] == SOLID:
@@ -315,6 +322,7 @@ class RigidRemnants(Term):
         """Out of the colliders by the deepest push along the mean normal; the contacts' inward
         velocities stopped by sequential impulses (`contact_iterations` passes over the contacts)."""
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for c in range(self.count):
             deepest = 0.0
             normal_sum = ti.math.vec3(0.0)

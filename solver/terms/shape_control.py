@@ -27,6 +27,7 @@ import taichi as ti
 
 from pipeline.shot.terms.control import ShapeControlParams
 
+from .. import loops
 from ..curves import build_curve, repulsion_directions
 from ..parts import Phase
 from ..services.heat_budget import HeatBudget
@@ -103,6 +104,7 @@ class ShapeControl(Term):
     def steer(self, dt: ti.f32):
         s = self.ctx.state
         self.max_a2[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             if s.phase[i] == LIQUID:
@@ -113,6 +115,7 @@ class ShapeControl(Term):
     @ti.kernel
     def cool(self):
         s, t = self.ctx.state, self.budget.tables
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID or s.phase[i] == SOLID:
                 obj = s.object[i]

@@ -47,6 +47,7 @@ import taichi as ti
 
 from pipeline.shot.terms.splitting import SplittingParams
 
+from .. import loops
 from ..diagnosis import CapacityExceeded
 from ..parts import Phase, Role
 from ..services.object_tables import ObjectTables
@@ -140,6 +141,7 @@ class AdaptiveSplitting(Term):
     def _criterion(self) -> ti.i32:
         s, g, sc, k = self.ctx.state, self.ctx.grid, self.ctx.scheme, self.ctx.kernels
         self._count[None] = 0
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             flag = 0
@@ -206,12 +208,14 @@ class AdaptiveSplitting(Term):
     @ti.kernel
     def _clone(self, f: ti.template(), first: ti.i32, end: ti.i32):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for k in range(first, end):
             f[k] = f[s.split_source[k]]
 
     @ti.kernel
     def _place(self, first: ti.i32, end: ti.i32, next_id: ti.i64):
         s = self.ctx.state
+        ti.loop_config(serialize=loops.inline)
         for k in range(first, end):  # children: copies of their parent so far
             parent = s.split_source[k]
             rank = 1
@@ -227,6 +231,7 @@ class AdaptiveSplitting(Term):
             s.split_level[k] += 1
             s.split_flag[k] = 0
             s.id[k] = next_id + ti.cast(k - first, ti.i64)
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, first):  # parents: the remainder of the mass (eq. 26 with the rounding)
             if s.split_flag[i] != 0:
                 s.mass[i] = s.mass[i] - self.children * (s.mass[i] / self.ratio)
@@ -271,6 +276,7 @@ class AdaptiveSplitting(Term):
         """Groups of s + 1 calm particles of one level and object become one of the level below; the
         partners' keep flags (state.mask) drop to 0. Returns the number of groups."""
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             s.mask[i] = 1
             s.split_claimed[i] = 0
@@ -347,6 +353,7 @@ class AdaptiveSplitting(Term):
     def _levels(self) -> ti.i32:
         s = self.ctx.state
         self._level[None] = 0
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             ti.atomic_max(self._level[None], s.split_level[i])
         return self._level[None]

@@ -41,6 +41,7 @@ from scipy.integrate import quad
 
 from pipeline.shot.terms.surface_tension import AdhesionParams, SurfaceTensionParams
 
+from .. import loops
 from ..parts import Phase
 from ..services.object_tables import ObjectTables
 from ..state import LIQUID
@@ -108,6 +109,7 @@ class SurfaceTension(Term):
     @ti.kernel
     def _normals(self):
         s, g, k = self.ctx.state, self.ctx.grid, self.ctx.kernels
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             n = ti.math.vec3(0.0)

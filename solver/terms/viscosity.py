@@ -39,6 +39,7 @@ import taichi as ti
 
 from pipeline.shot.terms.viscosity import ViscosityParams
 
+from .. import loops
 from ..parts import Phase
 from ..services.object_tables import ObjectTables
 from ..state import LIQUID
@@ -78,6 +79,7 @@ class ExplicitViscosity(Term):
     def update_mu(self):
         s = self.ctx.state
         self.mu_max[None] = 0.0
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             mu = 0.0
             if ti.static(self.has_override):

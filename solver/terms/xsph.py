@@ -14,6 +14,7 @@ import taichi as ti
 
 from pipeline.shot.terms.xsph import XsphParams
 
+from .. import loops
 from ..parts import Phase, Role
 from ..services.object_tables import ObjectTables
 from ..state import LIQUID
@@ -41,6 +42,7 @@ class Xsph(Term):
     @ti.kernel
     def smooth(self):
         s, g = self.ctx.state, self.ctx.grid
+        ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
             vi = s.velocity[i]
@@ -57,6 +59,7 @@ class Xsph(Term):
                     rho0 = self.tables.rest_density[s.object[i]]
                     dv -= rho0 / s.density[i] * (self.ctx.walls.ghost_share(s.position[i], s.h[i]) @ vi)
             s.xsph_velocity[i] = vi + self.epsilon * dv
+        ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
                 s.velocity[i] = s.xsph_velocity[i]

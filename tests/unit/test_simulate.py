@@ -72,6 +72,25 @@ def test_resume_equals_uninterrupted_between_the_skins_searches(tmp_path):
     frames_equal(tmp_path / "full" / "cache", tmp_path / "part" / "cache", range(1001, 1007))
 
 
+def test_inline_loops_give_the_thread_pools_cache(tmp_path):
+    """The same shot with its particle loops inline and on Taichi's thread pool (two threads, the
+    liquid passes in spread order): no loop's outcome depends on how it is split."""
+    from solver import loops
+
+    for mode in ("inline", "pool"):
+        assert run(tmp_path / mode, "--set", f'solver.loops="{mode}"') == 0
+        assert loops.inline == (mode == "inline")  # the run made the choice asked for
+    frames_equal(tmp_path / "inline" / "cache", tmp_path / "pool" / "cache", range(1001, 1007))
+
+
+def test_auto_loops_run_inline_for_small_shots_on_a_cpu_only():
+    from solver import loops
+
+    assert loops.choose("auto", "x64", 2_000) and not loops.choose("auto", "x64", loops.INLINE_BELOW)
+    assert not loops.choose("auto", "cuda", 2_000) and not loops.choose("inline", "cuda", 2_000)
+    assert not loops.choose("pool", "x64", 2_000)
+
+
 def test_resume_after_a_killed_frame(uninterrupted, tmp_path):
     """A run killed mid-frame leaves a gap: resume restarts after the last complete frame."""
     shutil.copytree(uninterrupted / "cache", tmp_path / "cache")
@@ -170,3 +189,10 @@ def test_dfsph_resume_equals_uninterrupted(dfsph_shot, tmp_path):
     # the warm start has something to carry (else the test could not tell)
     assert np.any(at_resume["dfsph_kappa"] > 0) and np.any(at_resume["dfsph_kappa_v"] > 0)
     frames_equal(full / "cache", part / "cache", range(1001, 1008))
+
+
+def test_dfsph_inline_loops_give_the_thread_pools_cache(dfsph_shot, tmp_path):
+    """DFSPH's solves sum their residuals over the pool's threads: inline, the same cache."""
+    for mode in ("inline", "pool"):
+        assert run_shot(dfsph_shot, tmp_path / mode, "--set", f'solver.loops="{mode}"') == 0
+    frames_equal(tmp_path / "inline" / "cache", tmp_path / "pool" / "cache", range(1001, 1008))
