@@ -144,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks: print tables, write plots under out/bench/")
     b.add_argument(
         "what",
-        choices=["solver", "render", "export", "thread", "control", "walls", "shots", "accuracy"],
+        choices=["solver", "render", "export", "thread", "control", "walls", "shots", "accuracy", "loops"],
         help="which benchmark",
     )
     b.add_argument(
@@ -386,6 +386,7 @@ def cmd_bench(args) -> int:
         "walls": "pipeline.bench.walls",
         "shots": "pipeline.bench.shots",
         "accuracy": "pipeline.validation.accuracy",
+        "loops": "pipeline.bench.loops",
     }[args.what]
     try:
         mod = importlib.import_module(module)

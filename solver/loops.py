@@ -11,8 +11,9 @@ thread with no hand-off, and consecutive ones fuse into one task.
 
 The choice is made once per simulation, before its kernels compile (`choose`): `[solver] loops`
 "inline", "pool", or "auto" (inline on a CPU below INLINE_BELOW particles, the pool on a GPU
-always). Both give the same results: no loop's outcome depends on how it is split (the sums a
-split could reorder are f64 or are taken in a fixed order). A process that builds several
+always). Both give the same caches (tests/unit/test_simulate.py): the neighbour sums run in list
+order, whatever the split, and the sums a split does reorder (DFSPH's residuals) are f64 means
+compared against a tolerance. A process that builds several
 simulations compiles a module-level kernel once per Taichi program, so those keep the first
 simulation's choice until `runtime.reset`; the solver's classes compile per instance.
 
