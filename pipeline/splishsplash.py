@@ -37,7 +37,12 @@ def _tank(box_obj: str, lo: list[float], hi: list[float], map_cell: float | None
 
 def _scene(radius: float, method: str, tank: dict, block: tuple, viscosity: float, xsph: float = 0.0) -> dict:
     """A water block in a tank (Bender 2019 volume-map walls), DFSPH or WCSPH, ρ0 1000, standard
-    viscosity `viscosity` (kinematic, m²/s), XSPH of coefficient `xsph` (0: none)."""
+    viscosity `viscosity` (kinematic, m²/s), XSPH of coefficient `xsph` (0: none).
+
+    The peer fills a block from one spacing inside its corner, with round(width / spacing) − 1
+    particles an axis; given the block widened by a radius on each side it places tallow's lattice
+    (the cell centres of the block, width / spacing an axis) where the widths are whole spacings,
+    as in the 28k dam break, so both run the same water."""
     cfg = {
         "particleRadius": radius,
         "numberOfStepsPerRenderUpdate": 1,
@@ -68,7 +73,9 @@ def _scene(radius: float, method: str, tank: dict, block: tuple, viscosity: floa
             | ({"xsph": xsph} if xsph else {})
         ],
         "RigidBodies": [tank],
-        "FluidBlocks": [{"denseMode": 0, "start": list(block[0]), "end": list(block[1])}],
+        "FluidBlocks": [
+            {"denseMode": 0, "start": [a - radius for a in block[0]], "end": [b + radius for b in block[1]]}
+        ],
     }
 
 
