@@ -70,8 +70,11 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     layout = build_layout(shot, calibrate=False)  # calibrated below, once the maps exist
     arrays, meta = (layout.arrays, {}) if restart is None else restart
     n_boundary = int(np.count_nonzero(arrays["phase"] == 2))
-    if loops.choose(sol.loops, arch, len(arrays["id"])):  # before any of this simulation's kernels compiles
-        log.info("particle loops inline (%d particles; [solver] loops = %r)", len(arrays["id"]), sol.loops)
+    # before any of this simulation's kernels compiles; from the seeded count, so that a resumed run
+    # (its count changed by splitting) makes the uninterrupted run's choice
+    seeded_count = len(layout.arrays["id"])
+    if loops.choose(sol.loops, arch, seeded_count):
+        log.info("particle loops inline (%d particles seeded; [solver] loops = %r)", seeded_count, sol.loops)
 
     selected = selected_classes(spec.terms.enabled())
     term_classes = [cls for _, cls in selected]

@@ -2,18 +2,21 @@
 
 Taichi's CPU backend runs a kernel's outermost loop on its thread pool: the launching thread wakes
 the workers and sleeps until the last has finished, two condition-variable hand-offs that cost
-about 70 µs a loop on these 2-core machines whatever the loop's length (a loop over 100 particles:
-94 µs on the pool, 19 µs inline; over 2,000 with 30 neighbours each: 286 against 179 µs). A
-substep of a 2,000-particle shot runs 20-100 such loops, so most of it was hand-offs.
+50-80 µs a loop on these 2-core machines whatever the loop's length (`tallow bench loops`: a
+per-particle loop over 2,000 particles takes 63 µs on the pool and 13 µs inline). A substep of a
+2,000-particle shot runs 20-100 such loops, so most of it was hand-offs.
 `ti.loop_config(serialize=loops.inline)` before each outermost particle loop makes the choice
 when the kernel compiles (the offline cache keys on it); a serialised loop runs in the launching
 thread with no hand-off, and consecutive ones fuse into one task.
 
 The choice is made once per simulation, before its kernels compile (`choose`): `[solver] loops`
 "inline", "pool", or "auto" (inline on a CPU below INLINE_BELOW particles, the pool on a GPU
-always). Both give the same caches (tests/unit/test_simulate.py): the neighbour sums run in list
-order, whatever the split, and the sums a split does reorder (DFSPH's residuals) are f64 means
-compared against a tolerance. A process that builds several
+always), from the seeded particle count (a resumed run makes the same choice). Each choice is
+deterministic. The two agree bit for bit where no sum is reduced over the pool's threads (the
+neighbour sums run in list order whatever the split) or where such a sum is only compared against a
+tolerance (DFSPH's mean residual): tests/unit/test_simulate.py. They differ in the last bits where
+it feeds the state: the implicit viscosity's conjugate-gradient dot products, summed in one order
+inline and per thread on the pool. A process that builds several
 simulations compiles a module-level kernel once per Taichi program, so those keep the first
 simulation's choice until `runtime.reset`; the solver's classes compile per instance.
 
