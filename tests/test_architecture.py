@@ -85,3 +85,45 @@ def test_check_does_not_load_taichi():
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+# one-off builds over large grids, which stay on the thread pool (solver/loops.py)
+POOL_ONLY = {"solver/collider_map.py", "solver/wall_map.py"}
+# ti.funcs whose loops are outermost where their kernels call them
+OUTERMOST_FUNCS = {"_residual", "_correct", "_particle_velocities", "_place"}
+
+
+def _outermost_loops(body):
+    """(loop, statement before it) for each loop that Taichi runs as a kernel's outermost: not
+    inside another loop, looking through `ti.static` loops and `if ti.static(...)` blocks."""
+    prev = None
+    for stmt in body:
+        static_call = isinstance(getattr(stmt, "iter", getattr(stmt, "test", None)), ast.Call)
+        static = static_call and ast.unparse(getattr(stmt, "iter", getattr(stmt, "test", None)).func) == "ti.static"
+        if isinstance(stmt, ast.For) and not static:
+            yield stmt, prev
+        elif isinstance(stmt, ast.For | ast.If) and static:
+            yield from _outermost_loops(stmt.body)
+            yield from _outermost_loops(getattr(stmt, "orelse", []))
+        prev = stmt
+
+
+def test_every_outermost_solver_loop_says_where_it_runs():
+    """Each outermost loop of a solver kernel is preceded by its ti.loop_config (serialize=
+    loops.inline, or serialize=True where it must run in order): a loop without one would pay the
+    thread pool's hand-off in every small shot."""
+    missing = []
+    for path in sorted((ROOT / "solver").rglob("*.py")):
+        rel = str(path.relative_to(ROOT))
+        if rel in POOL_ONLY:
+            continue
+        for fn in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(fn, ast.FunctionDef):
+                continue
+            kernel = any(ast.unparse(d).endswith("ti.kernel") for d in fn.decorator_list)
+            if not (kernel or fn.name in OUTERMOST_FUNCS):
+                continue
+            for loop, prev in _outermost_loops(fn.body):
+                if prev is None or "ti.loop_config(serialize=" not in ast.unparse(prev):
+                    missing.append(f"{rel}:{loop.lineno} ({fn.name})")
+    assert missing == []
