@@ -16,6 +16,9 @@ import tempfile
 from pathlib import Path
 
 GLDISPATCH = "/lib/x86_64-linux-gnu/libGLdispatch.so.0"
+# the dam breaks' water in the peer's units: its "Standard" viscosity takes ν (m²/s), tallow's shots
+# μ (their override 0.01 Pa s) over ρ0 1000
+DAMBREAK_NU = 0.01 / 1000.0
 
 
 def _tank(box_obj: str, lo: list[float], hi: list[float], map_cell: float | None = None) -> dict:
@@ -40,9 +43,15 @@ def _scene(radius: float, method: str, tank: dict, block: tuple, viscosity: floa
     viscosity `viscosity` (kinematic, m²/s), XSPH of coefficient `xsph` (0: none).
 
     The peer fills a block from one spacing inside its corner, with round(width / spacing) − 1
-    particles an axis; given the block widened by a radius on each side it places tallow's lattice
-    (the cell centres of the block, width / spacing an axis) where the widths are whole spacings,
-    as in the 28k dam break, so both run the same water."""
+    particles an axis. Where the block's widths are whole spacings (the 28k dam break) it is given
+    the block widened by a radius on each side, and places tallow's lattice: the cell centres of
+    the block, width / spacing an axis, so both run the same water. Elsewhere (the 101k dam break,
+    37.5 spacings wide) it keeps its own fill: widened there, it threw particles across the tank
+    (1,223 substeps for 0.25 s against 205 with its own fill; docs/benchmarks.md)."""
+    lo, hi = block
+    widths = [(b - a) / (2 * radius) for a, b in zip(lo, hi)]
+    if all(abs(w - round(w)) < 1e-6 for w in widths):
+        lo, hi = [a - radius for a in lo], [b + radius for b in hi]
     cfg = {
         "particleRadius": radius,
         "numberOfStepsPerRenderUpdate": 1,
@@ -73,9 +82,7 @@ def _scene(radius: float, method: str, tank: dict, block: tuple, viscosity: floa
             | ({"xsph": xsph} if xsph else {})
         ],
         "RigidBodies": [tank],
-        "FluidBlocks": [
-            {"denseMode": 0, "start": [a - radius for a in block[0]], "end": [b + radius for b in block[1]]}
-        ],
+        "FluidBlocks": [{"denseMode": 0, "start": list(lo), "end": list(hi)}],
     }
 
 
@@ -84,13 +91,13 @@ def dambreak_scene(
     method: str,
     box_obj: str,
     tank_end: float = 0.8,
-    viscosity: float = 0.01,
+    viscosity: float = DAMBREAK_NU,
     map_cell: float | None = None,
     xsph: float = 0.0,
 ) -> dict:
     """The reference dam-break scene (docs/benchmarks.md): tank [-0.8, tank_end] x [0, 2] x [-0.4, 0.4],
-    block [-0.8, -0.2] x [0, 1.2] x [-0.3, 0.3]; the solver bench keeps the peer's default viscosity
-    (0.01), the accuracy study sets water's."""
+    block [-0.8, -0.2] x [0, 1.2] x [-0.3, 0.3], water of 0.01 Pa s (ν = DAMBREAK_NU) as in tallow's
+    dam-break shots."""
     tank = _tank(box_obj, [-0.8, 0.0, -0.4], [tank_end, 2.0, 0.4], map_cell)
     return _scene(radius, method, tank, ((-0.8, 0.0, -0.3), (-0.2, 1.2, 0.3)), viscosity, xsph)
 
@@ -147,9 +154,9 @@ fm = sph.Simulation.getCurrent().getFluidModel(0)
 n = fm.numActiveParticles()
 x = np.array([fm.getPosition(i) for i in range(n)])
 rho = np.array([fm.getDensity(i) for i in range(n)]) / fm.getDensity0()
-tm = sph.TimeManager.getCurrent()
+simulated = sph.TimeManager.getCurrent().getTime() - first_time  # before cleanup, which frees the time manager
 base.cleanup()
-json.dump({"particles": n, "substeps": steps[0] - 1, "simulated_s": tm.getTime() - first_time, "setup_s": setup,
+json.dump({"particles": n, "substeps": steps[0] - 1, "simulated_s": simulated, "setup_s": setup,
            "loop_wall_s": loop, "density": (rho * 1000.0).tolist(), "front_x": float(x[:, 0].max()),
            "inside": int(np.count_nonzero((np.abs(x[:, 0]) <= 0.81) & (x[:, 1] >= -0.01) & (np.abs(x[:, 2]) <= 0.41))),
            "samples": record},

@@ -14,6 +14,7 @@ import json
 import os
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +23,21 @@ from pipeline.splishsplash import dambreak_scene, run_scene, unit_box
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 RADIUS = {"28k": 0.012, "101k": 0.008}
+CASE_REST_DENSITY = 1000.0  # kg/m³, the reference dam break's (docs/benchmarks.md); the peer scene's density0
+
+
+def peer_case(size: str) -> tuple[float, float]:
+    """The peer's viscosity ν (m²/s) and XSPH coefficient, read from tallow's DFSPH shot of this size:
+    its water's μ over the case's ρ0 (the peer's "Standard" viscosity takes ν) and its XSPH ε (the
+    peer's XSPH changes a step's velocity by the same c Σ (m_j / ρ_j)(v_j − v_i) W_ij)."""
+    spec = tomllib.loads((ROOT / "shots" / f"dambreak_{size}_dfsph.toml").read_text())
+    ((_, mu),) = spec["objects"][0]["material_overrides"]["viscosity_table"]
+    return mu / CASE_REST_DENSITY, float(spec["terms"]["xsph"]["epsilon"])
 
 
 def run_splishsplash(size: str, sim_time: float, method: str = "dfsph", threads: int | None = None) -> dict:
-    r = run_scene(dambreak_scene(RADIUS[size], method, unit_box()), sim_time, threads=threads)
+    nu, xsph = peer_case(size)
+    r = run_scene(dambreak_scene(RADIUS[size], method, unit_box(), viscosity=nu, xsph=xsph), sim_time, threads=threads)
     rho = np.asarray(r.pop("density")) / 1000.0
     comp = np.maximum(rho - 1.0, 0.0)
     loop, t = r["loop_wall_s"], r["simulated_s"]

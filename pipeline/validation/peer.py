@@ -32,7 +32,6 @@ from .flow import (
 )
 from .stability import DFSPH_HYDROSTATIC_TOLERANCE
 
-DAMBREAK_NU = 0.01 / 1000.0  # m²/s: the dam break's water (its μ override 0.01 Pa s, ρ0 1000)
 HYDROSTATIC_NU = 1.0e-3 / 1000.0  # water at 20 °C (materials.toml)
 # the peer's volume-map cell, in particle spacings: the 0.2 m column needs 0.5 (at 1 its walls leak at
 # 33 mm); the 2.8 m tank takes 2.5, whose set-up is seconds where 40³ cells cost two minutes
@@ -53,7 +52,7 @@ def _cost(r: dict) -> dict:
 
 def dambreak(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
     """The dam break's front against Martin & Moyce 1952 (flow.dambreak's metric), in SPlisHSPlasH DFSPH."""
-    from pipeline.splishsplash import dambreak_scene, run_scene, unit_box
+    from pipeline.splishsplash import DAMBREAK_NU, dambreak_scene, run_scene, unit_box
 
     s = spacing or (0.04 if quick else 0.024)
     samples = dambreak_samples()
