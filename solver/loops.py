@@ -16,17 +16,19 @@ deterministic. The two agree bit for bit where no sum is reduced over the pool's
 neighbour sums run in list order whatever the split) or where such a sum is only compared against a
 tolerance (DFSPH's mean residual): tests/unit/test_simulate.py. They differ in the last bits where
 it feeds the state: the implicit viscosity's conjugate-gradient dot products, summed in one order
-inline and per thread on the pool. A process that builds several
-simulations compiles a module-level kernel once per Taichi program, so those keep the first
-simulation's choice until `runtime.reset`; the solver's classes compile per instance.
+inline and per thread on the pool. A process that builds several simulations compiles a
+module-level kernel (the state's permutation, the transfers: copies) once per Taichi program, so
+those keep the first simulation's choice until `runtime.reset`; the solver's classes compile per
+instance.
 
 Map building (`collider_map`, `wall_map`) stays on the pool: it runs once, over large grids.
 """
 
 from __future__ import annotations
 
-# dynamic + boundary particles below which "auto" runs inline on a CPU: on 2 cores the pool did
-# not win at any shipped size (docs/benchmarks.md, "Inline loops"); more cores move the point down
+# seeded particles (dynamic + boundary) below which "auto" runs inline on a CPU. On 2 cores inline
+# was 1.3-2.4x faster on every shot up to 10,000, the pool up to 1.7x at 31,250 and 1.7-2.2x at
+# 105,450 (docs/benchmarks.md, "The loops benchmark"); more cores move the crossing down
 INLINE_BELOW = 20_000
 
 inline = False  # this simulation's choice, read as a constant when a kernel compiles
