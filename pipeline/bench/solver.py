@@ -31,11 +31,12 @@ SIZES = {
 }
 
 
-def run_dambreak(size: str, arch: str, sim_time: float | None = None) -> dict:
+def run_dambreak(size: str, arch: str, sim_time: float | None = None, overrides=()) -> dict:
+    """One tallow row: the size's shot, with `overrides` (`--set`; tallow's rows only, not the peer's)."""
     from solver.simulate import Simulation
 
     shot_file, default_time = SIZES[size]
-    shot = load_shot(ROOT / "shots" / shot_file)
+    shot = load_shot(ROOT / "shots" / shot_file, overrides)
     t_sim = sim_time or default_time
     t0 = time.perf_counter()
     sim = Simulation(shot, arch)
@@ -154,10 +155,12 @@ def run_cli(args) -> int:
     bad = [s for s in sizes if s not in SIZES]
     if bad:
         raise BadInput(f"bench solver --sizes: expected some of {list(SIZES)}, got {bad}")
+    for size in sizes:  # a bad --set is refused before anything runs
+        load_shot(ROOT / "shots" / SIZES[size][0], args.set)
     sim_time = float(os.environ["TALLOW_BENCH_TIME"]) if os.environ.get("TALLOW_BENCH_TIME") else None
     rows = []
     for size in sizes:  # each row printed as soon as it is measured
-        rows.append(run_dambreak(size, args.arch, sim_time))
+        rows.append(run_dambreak(size, args.arch, sim_time, args.set))
         print(json.dumps({k: v for k, v in rows[-1].items() if k != "profile_ms"}), flush=True)
     if args.peer == "splishsplash":
         try:
