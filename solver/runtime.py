@@ -21,6 +21,8 @@ import os
 import sys
 from pathlib import Path
 
+from . import loops
+
 log = logging.getLogger("tallow")
 _state: dict = {}
 
@@ -104,8 +106,6 @@ def _cuda_driver_present() -> bool:
 def loop_threads() -> int:
     """How many threads a CPU range-for splits into contiguous parts (1 inline or on a GPU)."""
     import taichi as ti
-
-    from . import loops
 
     cfg = ti.lang.impl.current_cfg()
     return int(cfg.cpu_max_num_threads) if cfg.arch in (ti.x64, ti.arm64) and not loops.inline else 1

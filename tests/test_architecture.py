@@ -98,13 +98,14 @@ def _outermost_loops(body):
     inside another loop, looking through `ti.static` loops and `if ti.static(...)` blocks."""
     prev = None
     for stmt in body:
-        static_call = isinstance(getattr(stmt, "iter", getattr(stmt, "test", None)), ast.Call)
-        static = static_call and ast.unparse(getattr(stmt, "iter", getattr(stmt, "test", None)).func) == "ti.static"
-        if isinstance(stmt, ast.For) and not static:
-            yield stmt, prev
-        elif isinstance(stmt, ast.For | ast.If) and static:
-            yield from _outermost_loops(stmt.body)
-            yield from _outermost_loops(getattr(stmt, "orelse", []))
+        if isinstance(stmt, ast.For | ast.If):
+            head = stmt.iter if isinstance(stmt, ast.For) else stmt.test
+            static = isinstance(head, ast.Call) and ast.unparse(head.func) == "ti.static"
+            if static:
+                yield from _outermost_loops(stmt.body)
+                yield from _outermost_loops(stmt.orelse)
+            elif isinstance(stmt, ast.For):
+                yield stmt, prev
         prev = stmt
 
 

@@ -14,25 +14,25 @@ import json
 import os
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from pipeline.shot import load_shot
 from pipeline.splishsplash import dambreak_scene, run_scene, unit_box
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 RADIUS = {"28k": 0.012, "101k": 0.008}
-CASE_REST_DENSITY = 1000.0  # kg/m³, the reference dam break's (docs/benchmarks.md); the peer scene's density0
 
 
 def peer_case(size: str) -> tuple[float, float]:
-    """The peer's viscosity ν (m²/s) and XSPH coefficient, read from tallow's DFSPH shot of this size:
-    its water's μ over the case's ρ0 (the peer's "Standard" viscosity takes ν) and its XSPH ε (the
-    peer's XSPH changes a step's velocity by the same c Σ (m_j / ρ_j)(v_j − v_i) W_ij)."""
-    spec = tomllib.loads((ROOT / "shots" / f"dambreak_{size}_dfsph.toml").read_text())
-    ((_, mu),) = spec["objects"][0]["material_overrides"]["viscosity_table"]
-    return mu / CASE_REST_DENSITY, float(spec["terms"]["xsph"]["epsilon"])
+    """The peer's viscosity ν (m²/s) and XSPH coefficient, from tallow's DFSPH shot of this size: its
+    water's μ over its density (the peer's "Standard" viscosity takes ν) and its XSPH ε (the peer's
+    XSPH changes a step's velocity by the same c Σ (m_j / ρ_j)(v_j − v_i) W_ij)."""
+    shot = load_shot(ROOT / "shots" / f"dambreak_{size}_dfsph.toml")
+    water = shot.materials[shot.spec.objects[0].name]
+    ((_, mu),) = water.viscosity_table
+    return mu / water.density, float(shot.spec.terms.xsph.epsilon)
 
 
 def run_splishsplash(size: str, sim_time: float, method: str = "dfsph", threads: int | None = None) -> dict:

@@ -31,12 +31,13 @@ SIZES = {
 }
 
 
-def run_dambreak(size: str, arch: str, sim_time: float | None = None, overrides=()) -> dict:
-    """One tallow row: the size's shot, with `overrides` (`--set`; tallow's rows only, not the peer's)."""
+def run_dambreak(size: str, arch: str, sim_time: float | None = None, shot=None) -> dict:
+    """One tallow row: the size's shot, or `shot` (that shot loaded with `--set`; the peer's rows
+    take no --set)."""
     from solver.simulate import Simulation
 
     shot_file, default_time = SIZES[size]
-    shot = load_shot(ROOT / "shots" / shot_file, overrides)
+    shot = shot or load_shot(ROOT / "shots" / shot_file)
     t_sim = sim_time or default_time
     t0 = time.perf_counter()
     sim = Simulation(shot, arch)
@@ -150,17 +151,16 @@ def profile_substep(sim, sim_time: float = 0.01) -> dict:
 def run_cli(args) -> int:
     from solver import runtime
 
-    runtime.init(args.arch)
     sizes = [s.strip() for s in args.sizes.split(",") if s.strip()]
     bad = [s for s in sizes if s not in SIZES]
     if bad:
         raise BadInput(f"bench solver --sizes: expected some of {list(SIZES)}, got {bad}")
-    for size in sizes:  # a bad --set is refused before anything runs
-        load_shot(ROOT / "shots" / SIZES[size][0], args.set)
+    shots = {size: load_shot(ROOT / "shots" / SIZES[size][0], args.set) for size in sizes}  # a bad --set stops here
+    runtime.init(args.arch)
     sim_time = float(os.environ["TALLOW_BENCH_TIME"]) if os.environ.get("TALLOW_BENCH_TIME") else None
     rows = []
     for size in sizes:  # each row printed as soon as it is measured
-        rows.append(run_dambreak(size, args.arch, sim_time, args.set))
+        rows.append(run_dambreak(size, args.arch, sim_time, shots[size]))
         print(json.dumps({k: v for k, v in rows[-1].items() if k != "profile_ms"}), flush=True)
     if args.peer == "splishsplash":
         try:

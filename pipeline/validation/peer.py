@@ -52,7 +52,7 @@ def _cost(r: dict) -> dict:
 
 def dambreak(quick: bool, arch: str, spacing: float | None = None) -> CaseResult:
     """The dam break's front against Martin & Moyce 1952 (flow.dambreak's metric), in SPlisHSPlasH DFSPH."""
-    from pipeline.splishsplash import DAMBREAK_NU, dambreak_scene, run_scene, unit_box
+    from pipeline.splishsplash import dambreak_scene, run_scene, unit_box
 
     s = spacing or (0.04 if quick else 0.024)
     samples = dambreak_samples()
@@ -63,7 +63,6 @@ def dambreak(quick: bool, arch: str, spacing: float | None = None) -> CaseResult
             "dfsph",
             unit_box(),
             tank_end=2.0,
-            viscosity=DAMBREAK_NU,
             map_cell=DAMBREAK_MAP_CELL * s,
             xsph=DAMBREAK_XSPH,
         ),

@@ -3,7 +3,7 @@
 import math
 from pathlib import Path
 
-from pipeline.bench.peer import CASE_REST_DENSITY, RADIUS, peer_case
+from pipeline.bench.peer import RADIUS, peer_case
 from pipeline.shot import load_shot
 from pipeline.splishsplash import dambreak_scene
 
@@ -14,7 +14,7 @@ def test_the_peer_runs_the_water_and_xsph_of_tallows_shot():
     shot = load_shot(ROOT / "shots" / "dambreak_28k_dfsph.toml").spec
     (row,) = shot.objects[0].material_overrides.viscosity_table
     nu, xsph = peer_case("28k")
-    assert nu == row[1] / CASE_REST_DENSITY  # the peer's "Standard" viscosity takes ν, not μ
+    assert nu == row[1] / 1000.0  # water's 0.01 Pa s as ν: the peer's "Standard" viscosity takes ν, not μ
     assert xsph == shot.terms.xsph.epsilon
 
 
