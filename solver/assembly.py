@@ -76,7 +76,7 @@ def assemble(shot: LoadedShot, arch: str = "cpu", restart: tuple[dict, dict] | N
     if loops.choose(sol.loops, arch, seeded_count):
         log.info("particle loops inline (%d particles seeded; [solver] loops = %r)", seeded_count, sol.loops)
 
-    selected = selected_classes(spec.terms.enabled())
+    selected = [(n, cls.variant(getattr(spec.terms, n))) for n, cls in selected_classes(spec.terms.enabled())]
     term_classes = [cls for _, cls in selected]
     scheme_cls = SCHEMES[sol.scheme]
     services = declared_services([*term_classes, scheme_cls])

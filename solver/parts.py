@@ -30,7 +30,9 @@ that is not there compiles nothing):
 A part with `on_heat_clock` (the heat sources, the budget, the surface field) may run at the heat
 step of `[solver] heat_step = "own"`: several substeps long, bounded by the heat limits alone.
 
-Capacity (classmethods): `max_dynamic(params, dynamic)`, the most dynamic particles the part may make;
+Classmethods: `variant(params)`, the class that implements the part for its parameters (the
+viscosity's explicit force or implicit solve: the fields allocated are that class's); capacity,
+`max_dynamic(params, dynamic)`, the most dynamic particles the part may make, and
 `max_neighbours(params, base)`, the room each neighbour list needs with it.
 Restart: `begin_run()` on a fresh run, `restore(meta)` on a resume, `restart_meta()` what the frame
 carries for it, `stats()` what the run reports.
@@ -109,6 +111,12 @@ class Part:
     def manifest_controls(self) -> list[dict]:
         """The flow-control curves this part steers by, as the cache records them."""
         return []
+
+    @classmethod
+    def variant(cls, params) -> type:
+        """The class that implements this part for these parameters: a term with several methods
+        picks one, whose fields and attributes are then the ones allocated and cached."""
+        return cls
 
     @classmethod
     def max_neighbours(cls, params, base: int) -> int:

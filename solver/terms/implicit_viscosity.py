@@ -23,7 +23,11 @@ velocity v_s known (moved to the right-hand side), through the explicit term's w
 its tangential part scaled by 1 − α under the ghost term; viscosity.py). B_ij M stays symmetric
 positive semi-definite because the wall block B_ij is isotropic.
 
-CG starts from v*; its first residual is Δt m_i a_i(v*), the explicit viscous force. It stops at
+CG starts from v₀ = v* + Δv_prev, the last substep's viscous change Δv = v − v* of each particle
+(Weiler et al. 2018's warm start; `warm_start = false`: from v*, whose first residual is the explicit
+viscous force Δt m_i a_i(v*)). A substep's Δv changes little from the last where the viscous force
+balances gravity and pressure (a hanging or spreading melt): the thread shot's solves took 85-95
+iterations from v* (docs/benchmarks.md). The Δv per particle is restart state. It stops at
 |r| ≤ tolerance · |m v*| (plus an absolute floor) or max_iterations (then the run goes on with
 the last iterate and the shortfall is counted in `cg_stats`).
 
@@ -36,6 +40,8 @@ import math
 
 import numpy as np
 import taichi as ti
+
+from pipeline.cache import Attribute
 
 from .. import loops
 from ..state import LIQUID
@@ -58,7 +64,13 @@ def _symmetric_times(b: ti.types.vector(6, ti.f32), v: ti.math.vec3) -> ti.math.
 @ti.data_oriented
 class ImplicitViscosity(ExplicitViscosity):
     name = "viscosity"
-    fields = {"mu": (ti.f32, 0)}
+    fields = {"mu": (ti.f32, 0), "viscous_dv": (ti.f32, 3)}
+    # the warm start of the next substep's solve: the frame carries it (bit-identical resume)
+    attributes = (
+        Attribute(
+            "viscous_dv", "float32", (3,), "m/s", "implicit viscosity's velocity change v - v* of the last substep"
+        ),
+    )
     accel_pair = Term.accel_pair  # not a force-pass term: it solves after the velocity update
     accel_wall_map = Term.accel_wall_map
 
@@ -67,6 +79,7 @@ class ImplicitViscosity(ExplicitViscosity):
         self.weiler = params.operator == "weiler"
         self.auto = params.method == "auto"
         self.tolerance = float(params.tolerance)
+        self.warm_start = bool(params.warm_start)
         self.max_iterations = int(params.max_iterations)
         cap = ctx.state.capacity
         self.r = ti.Vector.field(3, ti.f32, cap)
@@ -117,14 +130,25 @@ class ImplicitViscosity(ExplicitViscosity):
         return B, vw, solid
 
     @ti.kernel
-    def start(self, dt: ti.f32, forward: ti.template()) -> ti.types.vector(3, ti.f64):
-        """r0 = Δt m_i a_i(v*), the block-Jacobi preconditioner P and z0 = P r0, in one pass; returns
-        (|m v*|² (the CG scale), r·r, r·z). `forward`: take the explicit step v = v* + Δt a(v*)
-        instead (auto, small Δt)."""
+    def start(self, dt: ti.f32, forward: ti.template(), warm: ti.template()) -> ti.types.vector(3, ti.f64):
+        """v₀ (v*, or `warm`: v* + Δv_prev), r0 = m v* − A v₀ (without warm: Δt m_i a_i(v*)), the
+        block-Jacobi preconditioner P and z0 = P r0, in one pass; returns (|m v*|² (the CG scale), r·r,
+        r·z). `forward`: take the explicit step v = v* + Δt a(v*) instead (auto, small Δt)."""
         s, g = self.ctx.state, self.ctx.grid
         scale2 = ti.cast(0.0, ti.f64)
         rr = ti.cast(0.0, ti.f64)
         rz = ti.cast(0.0, ti.f64)
+        if ti.static(warm):
+            ti.loop_config(serialize=loops.inline)
+            for i in range(s.n_boundary, s.n):
+                if s.phase[i] == LIQUID:
+                    s.velocity[i] += s.viscous_dv[i]
+                else:  # a solid's velocity is known; a particle that melts starts from its v*
+                    s.viscous_dv[i] = ti.math.vec3(0.0)
+        else:
+            ti.loop_config(serialize=loops.inline)
+            for i in range(s.n_boundary, s.n):
+                s.viscous_dv[i] = ti.math.vec3(0.0)
         ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
@@ -148,9 +172,9 @@ class ImplicitViscosity(ExplicitViscosity):
                     self.wall_block[i] = ti.Vector([b[0, 0], b[1, 1], b[2, 2], b[0, 1], b[0, 2], b[1, 2]])
                     res -= b @ vi
                     D += dt * b
-                scale2 += ti.cast((s.mass[i] * vi).norm_sqr(), ti.f64)
+                scale2 += ti.cast((s.mass[i] * (vi - s.viscous_dv[i])).norm_sqr(), ti.f64)
             pre = D.inverse()
-            res *= dt
+            res = res * dt - s.mass[i] * s.viscous_dv[i]  # m v* − m v₀ (zero without the warm start)
             if s.phase[i] == LIQUID:
                 z = pre @ res
                 rr += ti.cast(res.norm_sqr(), ti.f64)
@@ -163,7 +187,8 @@ class ImplicitViscosity(ExplicitViscosity):
             ti.loop_config(serialize=loops.inline)
             for i in range(s.n_boundary, s.n):
                 if s.phase[i] == LIQUID:
-                    s.velocity[i] += self.r[i] / s.mass[i]
+                    s.viscous_dv[i] = self.r[i] / s.mass[i]
+                    s.velocity[i] += s.viscous_dv[i]
         self.sums[RZ] = rz
         self.sums[BETA] = 0.0
         return ti.Vector([scale2, rr, rz])
@@ -207,6 +232,7 @@ class ImplicitViscosity(ExplicitViscosity):
             if s.phase[i] == LIQUID:
                 alpha = ti.cast(self.sums[ALPHA], ti.f32)
                 s.velocity[i] += alpha * self.p[i]
+                s.viscous_dv[i] += alpha * self.p[i]
                 r = self.r[i] - alpha * self.ap[i]
                 self.r[i] = r
                 z = self.pre[i] @ r
@@ -227,10 +253,10 @@ class ImplicitViscosity(ExplicitViscosity):
 
     def after_velocity(self, dt: float):
         if self.auto and dt <= self.explicit_limit():
-            self.start(dt, True)
+            self.start(dt, True, False)
             self.cg_stats["explicit_steps"] += 1
             return
-        scale2, rr, _ = (float(v) for v in self.start(dt, False))
+        scale2, rr, _ = (float(v) for v in self.start(dt, False, self.warm_start))
         # |r| <= tol |m v*|, with a floor for a fluid at rest (1e-9 m/s on the mean particle mass)
         n = max(self.ctx.state.n_dynamic, 1)
         target2 = max(self.tolerance**2 * scale2, n * (1e-9 * self._mean_mass()) ** 2)

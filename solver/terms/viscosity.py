@@ -171,8 +171,12 @@ class Viscosity(ExplicitViscosity):
     (a CG solve after the velocity update, implicit_viscosity.py)."""
 
     def __new__(cls, params, ctx):
+        return cls.variant(params)(params, ctx)
+
+    @classmethod
+    def variant(cls, params) -> type:
         if params.method == "explicit":
-            return ExplicitViscosity(params, ctx)
+            return ExplicitViscosity
         from .implicit_viscosity import ImplicitViscosity
 
-        return ImplicitViscosity(params, ctx)
+        return ImplicitViscosity

@@ -77,6 +77,15 @@ def test_a_term_brings_its_fields_and_services_only(sim_with):
     assert set(sim.state.extra) == HEAT_FIELDS | SURFACE_FIELDS
 
 
+def test_a_terms_method_picks_the_fields_it_allocates(sim_with):
+    """The viscosity's explicit force holds μ only; its implicit solve adds the warm start's Δv, which
+    the cache then carries as restart state."""
+    sim = sim_with("[terms.viscosity]\n")
+    assert set(sim.state.extra) == {"mu"} and "viscous_dv" not in [a.name for a in sim.attributes()]
+    sim = sim_with('[terms.viscosity]\nmethod = "implicit"\n')
+    assert set(sim.state.extra) == {"mu", "viscous_dv"} and [a.name for a in sim.attributes()][-1] == "viscous_dv"
+
+
 def test_heat_budget_closes_after_the_heat_terms(sim_with):
     from solver.services.heat_budget import HeatBudget
 

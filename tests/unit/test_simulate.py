@@ -152,19 +152,30 @@ def test_nan_is_caught_and_named(tmp_path):
 
 
 # ---------------------------------------------------------------- DFSPH restart state
-# "viscous": μ = 10 Pa·s, so the explicit viscous limit (μ/ρ, ρ measured in the last substep) sets dt
-@pytest.fixture(scope="module", params=["plain", "viscous"])
-def dfsph_shot(request, tmp_path_factory):
-    path = tmp_path_factory.mktemp("dfsph_shot") / "tiny_drop_dfsph.toml"
+VISCOSITY = {
+    "plain": "",
+    # μ = 10 Pa·s, so the explicit viscous limit (μ/ρ, ρ measured in the last substep) sets dt
+    "viscous": "viscosity = 10.0\n",
+    # the CG solve, warm-started from each particle's last viscous change
+    "implicit": 'viscosity = 10.0\nmethod = "implicit"\n',
+}
+
+
+def dfsph_text(viscosity: str) -> str:
+    """The tiny drop under DFSPH to frame 1007 (it lands by 1005, so the solves are busy where a run
+    resumes), with the viscosity of `VISCOSITY[viscosity]`."""
     text = TINY.read_text()
     assert 'kernel = "cubic"' in text and "frames = [1001, 1006]" in text and "[terms.viscosity]\n" in text
-    # to 1007: the block lands on the floor by 1005, so the solves are busy where the run resumes
     text = text.replace('kernel = "cubic"', 'kernel = "cubic"\nscheme = "dfsph"').replace(
         "frames = [1001, 1006]", "frames = [1001, 1007]"
     )
-    if request.param == "viscous":
-        text = text.replace("[terms.viscosity]\n", "[terms.viscosity]\nviscosity = 10.0\n")
-    path.write_text(text)
+    return text.replace("[terms.viscosity]\n", "[terms.viscosity]\n" + VISCOSITY[viscosity])
+
+
+@pytest.fixture(scope="module", params=["plain", "viscous"])
+def dfsph_shot(request, tmp_path_factory):
+    path = tmp_path_factory.mktemp("dfsph_shot") / "tiny_drop_dfsph.toml"
+    path.write_text(dfsph_text(request.param))
     return path
 
 
@@ -188,6 +199,22 @@ def test_dfsph_resume_equals_uninterrupted(dfsph_shot, tmp_path):
     at_resume = r.read(1006)
     # the warm start has something to carry (else the test could not tell)
     assert np.any(at_resume["dfsph_kappa"] > 0) and np.any(at_resume["dfsph_kappa_v"] > 0)
+    frames_equal(full / "cache", part / "cache", range(1001, 1008))
+
+
+@pytest.mark.slow
+def test_implicit_viscosity_resume_equals_uninterrupted(tmp_path):
+    """The implicit viscosity warm-starts each CG solve from the last substep's v − v*: the frame
+    carries it, so a resumed run is bit-identical to an uninterrupted one."""
+    shot = tmp_path / "tiny_drop_implicit.toml"
+    shot.write_text(dfsph_text("implicit"))
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert run_shot(shot, full) == 0
+    assert run_shot(shot, part, "--frames", "1001:1006") == 0
+    assert run_shot(shot, part, "--resume") == 0
+    r = CacheReader(full / "cache")
+    assert {a.name: a for a in r.manifest.attributes}["viscous_dv"].unit == "m/s"
+    assert np.abs(r.read(1006)["viscous_dv"]).max() > 0  # something to carry
     frames_equal(full / "cache", part / "cache", range(1001, 1008))
 
 

@@ -24,6 +24,9 @@ class ViscosityParams(Spec):
     wall_beta_max: Annotated[float, Field(ge=1.0, le=4.0)] = 2.0  # Morris 1997 no-slip extrapolation cap
     tolerance: Annotated[float, Field(gt=0, lt=1)] = 1.0e-4  # implicit: CG relative residual
     max_iterations: Annotated[int, Field(ge=1, le=10000)] = 500  # implicit: CG iterations per substep
+    # implicit: CG starts from v* plus the last substep's viscous change (Weiler et al. 2018's warm
+    # start) instead of from v*
+    warm_start: bool = True
 
     @model_validator(mode="after")
     def _laplacian(self) -> ViscosityParams:
