@@ -199,9 +199,14 @@ def test_a_split_beyond_the_reserved_room_stops_with_the_number_needed(tmp_path)
 
 # ---------------------------------------------------------------- resume
 @pytest.mark.slow
-def test_a_run_resumed_after_splits_equals_the_uninterrupted_run(tmp_path):
+def test_a_run_resumed_after_splits_equals_the_uninterrupted_run(tmp_path, monkeypatch):
     from pipeline.cache import CacheReader
     from pipeline.cli import main
+    from solver import loops
+
+    counted = []  # the particle count each run's loop choice is made from
+    choose = loops.choose
+    monkeypatch.setattr(loops, "choose", lambda mode, arch, n: counted.append(n) or choose(mode, arch, n))
 
     path = tmp_path / "thread.toml"
     path.write_text(THREAD.format(**THREAD_SHAPES).replace("frames = [1, 12]", "frames = [1, 8]"))
@@ -223,3 +228,7 @@ def test_a_run_resumed_after_splits_equals_the_uninterrupted_run(tmp_path):
         for k in fa:
             np.testing.assert_array_equal(fa[k], fb[k], err_msg=f"frame {f} attribute {k}")
     assert a.read(8)["id"].size > before["id"].size  # and it splits again after the resume
+    # the resumed run chose where its loops run from the seeded count, not from the grown one (a
+    # split shot that crosses loops.INLINE_BELOW resumes on the uninterrupted run's choice)
+    assert len(counted) == 3 and len(set(counted)) == 1
+    assert before["id"].size > counted[0]  # the frame it resumed from holds more than were seeded
