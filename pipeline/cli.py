@@ -374,6 +374,9 @@ def cmd_batch(args) -> int:
     return run_cli(args)
 
 
+SHOT_BENCHES = ("solver", "thread", "control", "walls", "shots")  # the benchmarks that take --set
+
+
 def cmd_bench(args) -> int:
     import importlib
 
@@ -388,6 +391,12 @@ def cmd_bench(args) -> int:
         "accuracy": "pipeline.validation.accuracy",
         "loops": "pipeline.bench.loops",
     }[args.what]
+    if args.set and args.what not in SHOT_BENCHES:
+        given = ", ".join(ov.described for ov in args.set)
+        raise BadInput(
+            f"bench {args.what}: {given}: --set and --profile change a shot, and only "
+            f"{', '.join(SHOT_BENCHES)} run shots"
+        )
     try:
         mod = importlib.import_module(module)
     except ModuleNotFoundError as exc:

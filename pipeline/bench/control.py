@@ -33,7 +33,7 @@ from pipeline.preflight import preflight
 from pipeline.shot import load_shot
 from pipeline.stages import RunDirs, RunOptions, log, run_stages
 
-from .shot_copy import without_terms
+from .shot_copy import overrides_without, without_terms
 
 CONTROL_TERMS = ("path_control", "shape_control")
 UNCONTROLLED = "nocontrol"
@@ -179,8 +179,9 @@ def without_controls(shot_path: Path, folder: Path) -> Path:
     return without_terms(shot_path, folder, CONTROL_TERMS, UNCONTROLLED, "bench control")
 
 
-def run_variant(shot_path: Path, run_dir: Path, label: str, arch: str) -> dict:
-    shot = load_shot(shot_path)
+def run_variant(shot_path: Path, run_dir: Path, label: str, arch: str, overrides=()) -> dict:
+    """Simulate one variant (the shot with `overrides`, `--set`) into `run_dir`."""
+    shot = load_shot(shot_path, overrides)
     preflight(shot)
     options = RunOptions(frames=shot.spec.shot.frames, overwrite=True, arch=arch)
     log.info("bench control: %s, %s -> %s", label, shot_path, run_dir)
@@ -197,21 +198,22 @@ def run_variant(shot_path: Path, run_dir: Path, label: str, arch: str) -> dict:
 
 
 def run_cli(args) -> int:
-    """`tallow bench control [--shot SHOT] [--arch A] [--out DIR]`: both runs, the figures, the files."""
+    """`tallow bench control [--shot SHOT] [--set K=V] [--arch A] [--out DIR]`: both runs (each with
+    the `--set` changes that apply to it), the figures, the files."""
     from solver import runtime
 
-    runtime.init(args.arch)
     shot_path = Path(getattr(args, "shot", None) or Path("shots/candle_path.toml")).resolve()
-    shot = load_shot(shot_path)  # a bad shot file is refused here (exit 2) before anything runs
+    overrides = list(getattr(args, "set", ()))
+    shot = load_shot(shot_path, overrides)  # a bad shot file or --set is refused here (exit 2) before anything runs
+    runtime.init(args.arch)
     if not any(getattr(shot.spec.terms, t) is not None for t in CONTROL_TERMS):
         print(f"{shot_path} has no [terms.path_control] or [terms.shape_control]: nothing to compare")
         return 2
     runs = args.out / "control" / shot.name
-    variants = [run_variant(shot_path, runs / "controlled", "with control", args.arch)]
+    variants = [run_variant(shot_path, runs / "controlled", "with control", args.arch, overrides)]
     with tempfile.TemporaryDirectory(prefix="tallow-bench-control-") as tmp:
-        variants.append(
-            run_variant(without_controls(shot_path, Path(tmp)), runs / UNCONTROLLED, "without control", args.arch)
-        )
+        copy, rest = without_controls(shot_path, Path(tmp)), overrides_without(overrides, CONTROL_TERMS)
+        variants.append(run_variant(copy, runs / UNCONTROLLED, "without control", args.arch, rest))
     figures = measure(variants[0]["cache"], variants[1]["cache"])
     _print(shot.name, variants, figures)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -70,6 +70,12 @@ def without_terms(shot_path: Path, folder: Path, terms: tuple[str, ...], tag: st
     return shot_variant(shot_path, folder, tag, bench, drop, "without " + ", ".join(f"[terms.{t}]" for t in terms))
 
 
+def overrides_without(overrides, terms: tuple[str, ...]) -> list:
+    """The `--set` changes that apply to a copy without the `[terms.<term>]` tables: a change inside
+    a dropped table is left out (it would bring the table back)."""
+    return [ov for ov in overrides if not (len(ov.key) >= 2 and ov.key[0] == "terms" and ov.key[1] in terms)]
+
+
 def shot_variant(shot_path: Path, folder: Path, tag: str, bench: str, edit, what: str) -> Path:
     """A copy of the shot with `edit(raw)` applied to its parsed tables, written to `folder` as
     `<stem>_<tag>.toml`; `what` says what changed (in the copy's first line and in messages)."""

@@ -31,7 +31,7 @@ from pipeline.shot import load_shot
 from pipeline.shot.model import SolverSection
 from pipeline.stages import RunDirs, RunOptions, log, run_stages
 
-from .shot_copy import without_terms
+from .shot_copy import overrides_without, without_terms
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: shots/ lives here
 SHOT = ROOT / "shots" / "thread.toml"
@@ -148,13 +148,14 @@ def has_splitting(shot_path: Path) -> bool:
 
 
 # ---------------------------------------------------------------- the benchmark
-def run_variant(shot_path: Path, run_dir: Path, label: str, arch: str) -> dict:
-    """Simulate one variant into `run_dir` through the normal stage path and measure its cache.
+def run_variant(shot_path: Path, run_dir: Path, label: str, arch: str, overrides=()) -> dict:
+    """Simulate one variant (the shot with `overrides`, `--set`) into `run_dir` through the normal
+    stage path and measure its cache.
 
     Wall times: the simulate stage's (set-up and Taichi compilation included), its frame loop's,
     and the steady part of the loop (from the end of the first frame, when every kernel has been
     compiled, to the end of the last)."""
-    shot = load_shot(shot_path)
+    shot = load_shot(shot_path, overrides)
     preflight(shot)  # the set-up rules `tallow run` applies
     frame_done: list[float] = []
     options = RunOptions(
@@ -212,23 +213,27 @@ def compare(split: dict, base: dict, at: float = COMPARE_TIME_S) -> dict:
 
 
 def run_cli(args) -> int:
-    """`tallow bench thread [--shot SHOT] [--arch A] [--out DIR]`: both runs, the table, the files."""
+    """`tallow bench thread [--shot SHOT] [--set K=V] [--arch A] [--out DIR]`: both runs (each with
+    the `--set` changes), the table, the files."""
     from solver import runtime
 
-    runtime.init(args.arch)
     shot_path = Path(getattr(args, "shot", None) or SHOT).resolve()
-    load_shot(shot_path)  # a bad shot file is refused here (exit 2) before anything runs
+    overrides = list(getattr(args, "set", ()))
+    load_shot(shot_path, overrides)  # a bad shot file or --set is refused here (exit 2) before anything runs
+    runtime.init(args.arch)
     runs = args.out / "thread"
     variants = []
     if has_splitting(shot_path):
-        variants.append(run_variant(shot_path, runs / "split", "with splitting", args.arch))
+        variants.append(run_variant(shot_path, runs / "split", "with splitting", args.arch, overrides))
         with tempfile.TemporaryDirectory(prefix="tallow-bench-thread-") as tmp:
-            base = run_variant(without_splitting(shot_path, Path(tmp)), runs / NO_SPLIT, "without splitting", args.arch)
+            copy = without_splitting(shot_path, Path(tmp))
+            rest = overrides_without(overrides, (SPLIT_TERM,))
+            base = run_variant(copy, runs / NO_SPLIT, "without splitting", args.arch, rest)
         base["shot"] = f"{shot_path} without [terms.{SPLIT_TERM}]"  # the copy was temporary
         variants.append(base)
     else:
         print(f"{shot_path} has no [terms.{SPLIT_TERM}]: one run at the base resolution, nothing to compare")
-        variants.append(run_variant(shot_path, runs / NO_SPLIT, "as given (no splitting)", args.arch))
+        variants.append(run_variant(shot_path, runs / NO_SPLIT, "as given (no splitting)", args.arch, overrides))
     comparison = compare(*variants) if len(variants) == 2 else None
     _print_table(variants, comparison)
     _print_summary(variants, comparison)

@@ -103,12 +103,14 @@ def side_contact(cache_dir: str | Path, floor_y: float, reach: float = 2.0) -> d
 
 
 def run_cli(args) -> int:
-    """`tallow bench walls [--shot SHOT] [--arch A] [--out DIR]`: the run, the figures, a JSON file."""
+    """`tallow bench walls [--shot SHOT] [--set K=V] [--arch A] [--out DIR]`: the run (with the
+    `--set` changes), the figures, a JSON file."""
     from solver import runtime
 
-    runtime.init(args.arch)
     shot_path = Path(getattr(args, "shot", None) or Path("shots/candle.toml")).resolve()
-    shot = load_shot(shot_path)  # a bad shot file is refused here (exit 2) before anything runs
+    # a bad shot file or --set is refused here (exit 2) before anything runs
+    shot = load_shot(shot_path, list(getattr(args, "set", ())))
+    runtime.init(args.arch)
     preflight(shot)
     run_dir = args.out / "walls" / shot.name
     log.info("bench walls: %s -> %s", shot_path, run_dir)
