@@ -135,9 +135,11 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
     """Initialise Taichi once for this process; returns the arch name actually used.
 
     fast_math is on: it lets LLVM reassociate float sums (Taichi 1.7.4 sets reassoc, ninf, nsz; not
-    nnan), and only then does it vectorise the neighbour sums 8-wide (the force, XSPH and DFSPH
-    solver passes; measured on the 28k dam break: forces 8.4 -> 5.2 ms, correct 14.6 -> 8.6 ms per
-    substep). The NaN watchdog tests the bits of a float, which no fast-math flag folds.
+    nnan), and only then can it vectorise the neighbour sums (measured on the 28k dam break: forces
+    8.4 -> 5.2 ms, correct 14.6 -> 8.6 ms per substep). Taichi's optimiser targets the host CPU by
+    LLVM 15's name for it: on a CPU that LLVM 15 does not know (AMD Zen 5) that is a generic x86-64
+    with SSE2 and the pair loops stay scalar (docs/benchmarks.md, "Where each solver's substep
+    goes"). The NaN watchdog tests the bits of a float, which no fast-math flag folds.
 
     A second call with another arch re-initialises (tests run CPU only; the CLI calls once).
     Taichi's banner and "Starting on arch" lines go to stderr (stdout_to_stderr).
