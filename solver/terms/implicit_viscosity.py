@@ -23,11 +23,14 @@ velocity v_s known (moved to the right-hand side), through the explicit term's w
 its tangential part scaled by 1 − α under the ghost term; viscosity.py). B_ij M stays symmetric
 positive semi-definite because the wall block B_ij is isotropic.
 
-CG starts from v₀ = v* + Δv_prev, the last substep's viscous change Δv = v − v* of each particle
-(Weiler et al. 2018's warm start; `warm_start = false`: from v*, whose first residual is the explicit
-viscous force Δt m_i a_i(v*)). A substep's Δv changes little from the last where the viscous force
-balances gravity and pressure (a hanging or spreading melt): the thread shot's solves took 85-95
-iterations from v* (docs/benchmarks.md). The Δv per particle is restart state. It stops at
+CG starts from v*; its first residual is Δt m_i a_i(v*), the explicit viscous force. With
+`warm_start = true` (WarmStartedImplicitViscosity) it starts from v₀ = v* + Δv_prev, the last
+substep's viscous change Δv = v − v* of each particle (Weiler et al. 2018's warm start): a substep's
+Δv changes little from the last where the viscous force balances gravity and pressure (a hanging
+thread: 85-95 iterations a solve from v*, 42-54 warm; docs/benchmarks.md). Off by default: it moved
+the lamp-lit block onto a path whose melt, pressed into the table's particles, blew up at frame
+1022-1035 (a stopping test on every particle's preconditioned residual did not prevent it). Its Δv
+per particle is restart state. It stops at
 |r| ≤ tolerance · |m v*| (plus an absolute floor) or max_iterations (then the run goes on with
 the last iterate and the shortfall is counted in `cg_stats`).
 
@@ -64,13 +67,8 @@ def _symmetric_times(b: ti.types.vector(6, ti.f32), v: ti.math.vec3) -> ti.math.
 @ti.data_oriented
 class ImplicitViscosity(ExplicitViscosity):
     name = "viscosity"
-    fields = {"mu": (ti.f32, 0), "viscous_dv": (ti.f32, 3)}
-    # the warm start of the next substep's solve: the frame carries it (bit-identical resume)
-    attributes = (
-        Attribute(
-            "viscous_dv", "float32", (3,), "m/s", "implicit viscosity's velocity change v - v* of the last substep"
-        ),
-    )
+    fields = {"mu": (ti.f32, 0)}
+    warm = False  # WarmStartedImplicitViscosity: the solve starts from v* + the last substep's Δv
     accel_pair = Term.accel_pair  # not a force-pass term: it solves after the velocity update
     accel_wall_map = Term.accel_wall_map
 
@@ -79,7 +77,6 @@ class ImplicitViscosity(ExplicitViscosity):
         self.weiler = params.operator == "weiler"
         self.auto = params.method == "auto"
         self.tolerance = float(params.tolerance)
-        self.warm_start = bool(params.warm_start)
         self.max_iterations = int(params.max_iterations)
         cap = ctx.state.capacity
         self.r = ti.Vector.field(3, ti.f32, cap)
@@ -129,26 +126,30 @@ class ImplicitViscosity(ExplicitViscosity):
             B = B @ self.wall_map(i, j, rij)  # B is isotropic here: the product stays symmetric
         return B, vw, solid
 
+    @ti.func
+    def shift(self, i: ti.i32, forward: ti.template()) -> ti.math.vec3:
+        """v₀ − v* of particle i: the warm start's Δv_prev (zero from v*, and in an explicit step)."""
+        out = ti.math.vec3(0.0)
+        if ti.static(self.warm and not forward):
+            out = self.ctx.state.viscous_dv[i]
+        return out
+
     @ti.kernel
-    def start(self, dt: ti.f32, forward: ti.template(), warm: ti.template()) -> ti.types.vector(3, ti.f64):
-        """v₀ (v*, or `warm`: v* + Δv_prev), r0 = m v* − A v₀ (without warm: Δt m_i a_i(v*)), the
+    def start(self, dt: ti.f32, forward: ti.template()) -> ti.types.vector(3, ti.f64):
+        """v₀ (v*, or warm-started: v* + Δv_prev), r0 = m v* − A v₀ (from v*: Δt m_i a_i(v*)), the
         block-Jacobi preconditioner P and z0 = P r0, in one pass; returns (|m v*|² (the CG scale), r·r,
         r·z). `forward`: take the explicit step v = v* + Δt a(v*) instead (auto, small Δt)."""
         s, g = self.ctx.state, self.ctx.grid
         scale2 = ti.cast(0.0, ti.f64)
         rr = ti.cast(0.0, ti.f64)
         rz = ti.cast(0.0, ti.f64)
-        if ti.static(warm):
+        if ti.static(self.warm and not forward):
             ti.loop_config(serialize=loops.inline)
             for i in range(s.n_boundary, s.n):
                 if s.phase[i] == LIQUID:
                     s.velocity[i] += s.viscous_dv[i]
                 else:  # a solid's velocity is known; a particle that melts starts from its v*
                     s.viscous_dv[i] = ti.math.vec3(0.0)
-        else:
-            ti.loop_config(serialize=loops.inline)
-            for i in range(s.n_boundary, s.n):
-                s.viscous_dv[i] = ti.math.vec3(0.0)
         ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
@@ -172,9 +173,9 @@ class ImplicitViscosity(ExplicitViscosity):
                     self.wall_block[i] = ti.Vector([b[0, 0], b[1, 1], b[2, 2], b[0, 1], b[0, 2], b[1, 2]])
                     res -= b @ vi
                     D += dt * b
-                scale2 += ti.cast((s.mass[i] * (vi - s.viscous_dv[i])).norm_sqr(), ti.f64)
+                scale2 += ti.cast((s.mass[i] * (vi - self.shift(i, forward))).norm_sqr(), ti.f64)
             pre = D.inverse()
-            res = res * dt - s.mass[i] * s.viscous_dv[i]  # m v* − m v₀ (zero without the warm start)
+            res = res * dt - s.mass[i] * self.shift(i, forward)  # m v* − m v₀
             if s.phase[i] == LIQUID:
                 z = pre @ res
                 rr += ti.cast(res.norm_sqr(), ti.f64)
@@ -187,8 +188,9 @@ class ImplicitViscosity(ExplicitViscosity):
             ti.loop_config(serialize=loops.inline)
             for i in range(s.n_boundary, s.n):
                 if s.phase[i] == LIQUID:
-                    s.viscous_dv[i] = self.r[i] / s.mass[i]
-                    s.velocity[i] += s.viscous_dv[i]
+                    s.velocity[i] += self.r[i] / s.mass[i]
+                    if ti.static(self.warm):
+                        s.viscous_dv[i] = self.r[i] / s.mass[i]
         self.sums[RZ] = rz
         self.sums[BETA] = 0.0
         return ti.Vector([scale2, rr, rz])
@@ -232,7 +234,8 @@ class ImplicitViscosity(ExplicitViscosity):
             if s.phase[i] == LIQUID:
                 alpha = ti.cast(self.sums[ALPHA], ti.f32)
                 s.velocity[i] += alpha * self.p[i]
-                s.viscous_dv[i] += alpha * self.p[i]
+                if ti.static(self.warm):
+                    s.viscous_dv[i] += alpha * self.p[i]
                 r = self.r[i] - alpha * self.ap[i]
                 self.r[i] = r
                 z = self.pre[i] @ r
@@ -253,10 +256,10 @@ class ImplicitViscosity(ExplicitViscosity):
 
     def after_velocity(self, dt: float):
         if self.auto and dt <= self.explicit_limit():
-            self.start(dt, True, False)
+            self.start(dt, True)
             self.cg_stats["explicit_steps"] += 1
             return
-        scale2, rr, _ = (float(v) for v in self.start(dt, False, self.warm_start))
+        scale2, rr, _ = (float(v) for v in self.start(dt, False))
         # |r| <= tol |m v*|, with a floor for a fluid at rest (1e-9 m/s on the mean particle mass)
         n = max(self.ctx.state.n_dynamic, 1)
         target2 = max(self.tolerance**2 * scale2, n * (1e-9 * self._mean_mass()) ** 2)
@@ -284,3 +287,17 @@ class ImplicitViscosity(ExplicitViscosity):
 
     def dt_limit(self) -> tuple[float, str]:
         return float("inf"), self.name
+
+
+@ti.data_oriented
+class WarmStartedImplicitViscosity(ImplicitViscosity):
+    """The implicit solve started from v* + each particle's last viscous change (`warm_start = true`)."""
+
+    fields = {"mu": (ti.f32, 0), "viscous_dv": (ti.f32, 3)}
+    # the warm start of the next substep's solve: the frame carries it (bit-identical resume)
+    attributes = (
+        Attribute(
+            "viscous_dv", "float32", (3,), "m/s", "implicit viscosity's velocity change v - v* of the last substep"
+        ),
+    )
+    warm = True

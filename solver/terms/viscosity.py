@@ -177,6 +177,6 @@ class Viscosity(ExplicitViscosity):
     def variant(cls, params) -> type:
         if params.method == "explicit":
             return ExplicitViscosity
-        from .implicit_viscosity import ImplicitViscosity
+        from .implicit_viscosity import ImplicitViscosity, WarmStartedImplicitViscosity
 
-        return ImplicitViscosity
+        return WarmStartedImplicitViscosity if params.warm_start else ImplicitViscosity

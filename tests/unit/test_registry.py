@@ -78,11 +78,12 @@ def test_a_term_brings_its_fields_and_services_only(sim_with):
 
 
 def test_a_terms_method_picks_the_fields_it_allocates(sim_with):
-    """The viscosity's explicit force holds μ only; its implicit solve adds the warm start's Δv, which
-    the cache then carries as restart state."""
-    sim = sim_with("[terms.viscosity]\n")
-    assert set(sim.state.extra) == {"mu"} and "viscous_dv" not in [a.name for a in sim.attributes()]
-    sim = sim_with('[terms.viscosity]\nmethod = "implicit"\n')
+    """The viscosity's explicit force and its implicit solve from v* hold μ only; the warm-started
+    solve adds each particle's last Δv, which the cache then carries as restart state."""
+    for table in ("[terms.viscosity]\n", '[terms.viscosity]\nmethod = "implicit"\n'):
+        sim = sim_with(table)
+        assert set(sim.state.extra) == {"mu"} and "viscous_dv" not in [a.name for a in sim.attributes()]
+    sim = sim_with('[terms.viscosity]\nmethod = "implicit"\nwarm_start = true\n')
     assert set(sim.state.extra) == {"mu", "viscous_dv"} and [a.name for a in sim.attributes()][-1] == "viscous_dv"
 
 

@@ -157,7 +157,7 @@ VISCOSITY = {
     # μ = 10 Pa·s, so the explicit viscous limit (μ/ρ, ρ measured in the last substep) sets dt
     "viscous": "viscosity = 10.0\n",
     # the CG solve, warm-started from each particle's last viscous change
-    "implicit": 'viscosity = 10.0\nmethod = "implicit"\n',
+    "implicit": 'viscosity = 10.0\nmethod = "implicit"\nwarm_start = true\n',
 }
 
 

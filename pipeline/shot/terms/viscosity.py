@@ -25,8 +25,10 @@ class ViscosityParams(Spec):
     tolerance: Annotated[float, Field(gt=0, lt=1)] = 1.0e-4  # implicit: CG relative residual
     max_iterations: Annotated[int, Field(ge=1, le=10000)] = 500  # implicit: CG iterations per substep
     # implicit: CG starts from v* plus the last substep's viscous change (Weiler et al. 2018's warm
-    # start) instead of from v*
-    warm_start: bool = True
+    # start) instead of from v*: fewer iterations where viscosity balances the other forces (a
+    # hanging thread: about half); off by default, as it moved one shipped shot (the lamp) onto a
+    # path that blew up (docs/method.md)
+    warm_start: bool = False
 
     @model_validator(mode="after")
     def _laplacian(self) -> ViscosityParams:
