@@ -153,6 +153,7 @@ class ImplicitViscosity(ExplicitViscosity):
         ti.loop_config(serialize=loops.inline)
         for turn in range(s.n_boundary, s.n):
             i = s.spread(turn)
+            shift = self.shift(i, forward)
             res = ti.math.vec3(0.0)
             D = ti.Matrix.identity(ti.f32, 3) * s.mass[i]
             z = ti.math.vec3(0.0)
@@ -173,9 +174,9 @@ class ImplicitViscosity(ExplicitViscosity):
                     self.wall_block[i] = ti.Vector([b[0, 0], b[1, 1], b[2, 2], b[0, 1], b[0, 2], b[1, 2]])
                     res -= b @ vi
                     D += dt * b
-                scale2 += ti.cast((s.mass[i] * (vi - self.shift(i, forward))).norm_sqr(), ti.f64)
+                scale2 += ti.cast((s.mass[i] * (vi - shift)).norm_sqr(), ti.f64)
             pre = D.inverse()
-            res = res * dt - s.mass[i] * self.shift(i, forward)  # m v* − m v₀
+            res = res * dt - s.mass[i] * shift  # m v* − m v₀
             if s.phase[i] == LIQUID:
                 z = pre @ res
                 rr += ti.cast(res.norm_sqr(), ti.f64)

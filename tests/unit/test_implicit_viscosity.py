@@ -54,3 +54,15 @@ def test_the_warm_start_reaches_the_same_flow_in_fewer_iterations(settling_block
     assert warm_iterations <= 0.85 * cold_iterations, (warm_iterations, cold_iterations)
     # both stop at the same residual: the particles end within 1 % of a spacing (measured 0.2 %)
     assert np.abs(warm_x - cold_x).max() <= 0.01 * SPACING
+
+
+def test_a_warm_start_on_the_explicit_force_is_refused(tmp_path, capsys):
+    from pipeline.cli import main
+
+    path = tmp_path / "explicit_warm.toml"
+    text = TINY.read_text()
+    assert "[terms.viscosity]\n" in text
+    path.write_text(text.replace("[terms.viscosity]\n", "[terms.viscosity]\nwarm_start = true\n"))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "explicit_warm.toml" in err and "terms.viscosity" in err and "warm_start" in err

@@ -34,6 +34,8 @@ class ViscosityParams(Spec):
     def _laplacian(self) -> ViscosityParams:
         if self.method != "explicit" and self.laplacian == "mcg03":
             raise ValueError('laplacian "weiler" or "morris" with an implicit method')
+        if self.method == "explicit" and self.warm_start:
+            raise ValueError('warm_start = true needs method "implicit" or "auto" (it starts the CG solve)')
         return self
 
     @property
