@@ -225,6 +225,17 @@ def lattice_density_sum(kernel: str, spacing: float, support: float) -> float:
     return float(kernel_w(kernel, np.linalg.norm(g, axis=1), support).sum())
 
 
+def lattice_dfsph_factor(kernel: str, support: float) -> float:
+    """DFSPH's factor α = 1 / Σ_j |V ∇W_ij|² of a particle inside a full cubic lattice of spacing 1
+    (where Σ_j V ∇W_ij = 0), for a kernel of this support in spacings, with the volume V = 1 / Σ_j W_ij
+    that the layout's mass calibration gives. α scales with the spacing squared: a particle of
+    kernel support h has α = this × (h / support)²."""
+    volume = 1.0 / lattice_density_sum(kernel, 1.0, support)
+    r = np.linalg.norm(unit_lattice(support), axis=1)
+    r = r[r > 0]  # ∇W_ii = 0 (the gradient's direction r̂ vanishes), whatever dW/dr is at r = 0
+    return 1.0 / float(np.sum((volume * kernel_derivative(kernel, r, support)) ** 2))
+
+
 def kernel_derivative(kernel: str, r: np.ndarray, h: float) -> np.ndarray:
     """dW/dr of the scheme's gradient kernel (numpy twin of kernels.py: spiky or cubic spline)."""
     if kernel == "mcg03":

@@ -195,6 +195,9 @@ class DfsphParams(Spec):
     divergence_solve: bool = True
     warm_start: bool = True
     cfl: Annotated[float, Field(gt=0, le=1.0)] = 0.5  # dt <= cfl spacing / max |v| (no sound speed)
+    # α_i at most this × a full neighbourhood's at the particle's kernel size: a liquid particle among
+    # solids or at their kernel tails has a tiny gradient sum, and its Newton step would throw it
+    max_factor_ratio: Annotated[float, Field(ge=1.0)] = 4.0
 
 
 # the skin where it pays (docs/benchmarks.md, "A Verlet skin"): WCSPH's sound-bound substeps move a

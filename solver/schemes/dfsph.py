@@ -28,6 +28,11 @@ Warm start: each solve starts from the previous substep's total κ (the density 
 Restart state (`attributes`, `restart_meta`): the κ totals per particle and the last
 and own steps, so that a resumed run warm-starts as the uninterrupted one did. `pressure` is not
 among them: every density solve rewrites it (warm start or reset) before anything reads it.
+The factor is bounded: α_i ≤ `max_factor_ratio` × α of a particle inside a full lattice at its
+kernel size (seeding.lattice_dfsph_factor). A liquid particle among solid particles at their kernel
+tails has a tiny gradient sum; the solids' ghost mass gives it a standing over-density that moving
+cannot remove, and the unbounded α turned it into a κ that threw its neighbours out of the lamp's
+tank (docs/method.md, "Pressure: DFSPH").
 Map walls (`[domain] walls = "map"`, solver/wall_map.py) are one more solid neighbour of every
 particle: ∫_B ∇W from the density pass in α and both solves (v_b = 0, κ_i once), and their Φ share
 of a full neighbourhood counts in the splash test of the divergence solve, as wall particles did.
@@ -40,7 +45,7 @@ import taichi as ti
 
 from pipeline.cache import Attribute
 
-from .. import loops
+from .. import loops, seeding
 from ..parts import Part
 from ..state import LIQUID
 from .base import SchemeBase
@@ -110,6 +115,10 @@ class Dfsph(SchemeBase):
         # V_j ∇W_ij per pair slot, from the build (DensityAndFactor): every solver iteration reads it
         # instead of re-evaluating the kernel (positions do not move until the solves are done)
         self.volume_grad = ti.Vector.field(3, ti.f32, ctx.grid.pair_capacity)
+        # α's bound as the least denominator times h_i²: 1 / (ratio × α of a full lattice per h²)
+        support = float(ctx.solver.support_factor)
+        full_factor = seeding.lattice_dfsph_factor(ctx.kernels.family, support) / support**2
+        self.least_denominator_h2 = 1.0 / (float(params.max_factor_ratio) * full_factor)
         ctx.grid.attach(DensityAndFactor(self.density_sum, self))  # α needs no density: one walk for both
 
     # ------------------------------------------------------------ restart
@@ -364,7 +373,8 @@ class Dfsph(SchemeBase):
 @ti.data_oriented
 class DensityAndFactor:
     """The neighbour build's visitor for DFSPH: the scheme's density sum and, in the same walk of each
-    new list, the factor α_i = 1 / (|Σ_j V_j ∇W_ij|² + Σ_{j liquid} |V_j ∇W_ij|²), keeping V_j ∇W_ij at
+    new list, the factor α_i = 1 / (|Σ_j V_j ∇W_ij|² + Σ_{j liquid} |V_j ∇W_ij|²), bounded by
+    `max_factor_ratio` × a full lattice neighbourhood's, keeping V_j ∇W_ij at
     every pair slot for the solver iterations (positions do not move until the solves are done).
     Counts the liquid particles (the mean errors' denominator)."""
 
@@ -396,8 +406,5 @@ class DensityAndFactor:
             gv = ti.math.vec3(acc[1], acc[2], acc[3])
             if ti.static(self.scheme.ctx.has_wall_map):  # the map walls' Σ_b V_b ∇W_ib (density pass)
                 gv += self.scheme.ctx.walls.grad[i]
-            denom = gv.norm_sqr() + acc[4]
-            a = 0.0
-            if denom > 1e-9:
-                a = 1.0 / denom
-            s.dfsph_alpha[i] = a
+            h = s.h[i]
+            s.dfsph_alpha[i] = 1.0 / ti.max(gv.norm_sqr() + acc[4], self.scheme.least_denominator_h2 / (h * h))

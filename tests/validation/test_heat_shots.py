@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pipeline.shot import load_shot
 from pipeline.shot.overrides import parse_override
@@ -33,3 +34,26 @@ def test_wax_block_melts_from_the_lit_side_and_runs_down():
         sim.stats()["phase_change"]["melted"]
         == liquid.sum() + sim.stats()["phase_change"]["evaporated"] - sim.stats()["phase_change"]["solidified"]
     )
+
+
+@pytest.mark.slow
+def test_the_lit_block_at_final_resolution_throws_no_melt_out():
+    """The final lamp shot (32k particles, relaxed) to frame 1038: its melt runs at 0.2-0.4 m/s and
+    stays in the tank. Before DFSPH's factor was bounded, three particles had been thrown out of it
+    by then, at up to 3.0 m/s (38 by frame 1048): a liquid particle among the solid and table
+    particles at their kernel tails had α 75× a full neighbourhood's."""
+    from solver import runtime
+    from solver.simulate import Simulation
+    from solver.state import LIQUID
+
+    runtime.init("cpu")
+    sim = Simulation(load_shot(SHOTS / "wax_block_lamp.toml"), "cpu")
+    s, fps = sim.state, sim.shot.spec.shot.fps
+    fastest = 0.0
+    for frame in range(1002, 1039):
+        sim.advance_to((frame - 1001) / fps, frame)
+        liquid = s.phase.to_numpy()[s.n_boundary : s.n] == LIQUID
+        speed = np.linalg.norm(s.velocity.to_numpy()[s.n_boundary : s.n][liquid], axis=1)
+        fastest = max(fastest, float(speed.max(initial=0.0)))
+    assert sim.left_domain == 0
+    assert fastest < 1.0, fastest  # measured 0.51 m/s
