@@ -41,7 +41,7 @@ def test_the_lit_block_at_final_resolution_throws_no_melt_out():
     """The final lamp shot (32k particles, relaxed) to frame 1038: its melt runs at 0.2-0.4 m/s and
     stays in the tank. Before DFSPH's factor was bounded, three particles had been thrown out of it
     by then, at up to 3.0 m/s (38 by frame 1048): a liquid particle among the solid and table
-    particles at their kernel tails had α 75× a full neighbourhood's."""
+    particles at their kernel tails had α 2,600× a full neighbourhood's."""
     from solver import runtime
     from solver.simulate import Simulation
     from solver.state import LIQUID
