@@ -138,8 +138,9 @@ def init(arch: str = "auto", *, debug: bool = False) -> str:
     nnan), and only then can it vectorise the neighbour sums (measured on the 28k dam break: forces
     8.4 -> 5.2 ms, correct 14.6 -> 8.6 ms per substep). Taichi's optimiser targets the host CPU by
     LLVM 15's name for it: on a CPU that LLVM 15 does not know (AMD Zen 5) that is a generic x86-64
-    with SSE2 and the pair loops stay scalar (docs/benchmarks.md, "Where each solver's substep
-    goes"). The NaN watchdog tests the bits of a float, which no fast-math flag folds.
+    with SSE2 and the pair loops stay scalar; an LLVM that knows it (gstaichi's 20.1) vectorises
+    them 16 wide and they are no faster (docs/benchmarks.md, "Where each solver's substep goes").
+    The NaN watchdog tests the bits of a float, which no fast-math flag folds.
 
     A second call with another arch re-initialises (tests run CPU only; the CLI calls once).
     Taichi's banner and "Starting on arch" lines go to stderr (stdout_to_stderr).
