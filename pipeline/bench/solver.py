@@ -31,6 +31,12 @@ SIZES = {
 }
 
 
+def peer_cases(sizes: list[str]) -> list[str]:
+    """The peer's dam breaks for these sizes: one per DFSPH case (28k, 101k), whichever walls
+    tallow's run has (the peer's are its own volume maps), in the order first asked."""
+    return list(dict.fromkeys(s.split("-")[0] for s in sizes if "-dfsph" in s))
+
+
 def run_dambreak(size: str, arch: str, sim_time: float | None = None, shot=None) -> dict:
     """One tallow row: the size's shot, or `shot` (that shot loaded with `--set`; the peer's rows
     take no --set)."""
@@ -155,6 +161,12 @@ def run_cli(args) -> int:
     bad = [s for s in sizes if s not in SIZES]
     if bad:
         raise BadInput(f"bench solver --sizes: expected some of {list(SIZES)}, got {bad}")
+    peers = peer_cases(sizes) if args.peer == "splishsplash" else []
+    if args.peer == "splishsplash" and not peers:
+        raise BadInput(
+            f"bench solver --peer splishsplash: the peer runs the DFSPH dam breaks; --sizes {args.sizes} has "
+            f"none of {[s for s in SIZES if '-dfsph' in s]}"
+        )
     shots = {size: load_shot(ROOT / "shots" / SIZES[size][0], args.set) for size in sizes}  # a bad --set stops here
     runtime.init(args.arch)
     sim_time = float(os.environ["TALLOW_BENCH_TIME"]) if os.environ.get("TALLOW_BENCH_TIME") else None
@@ -167,9 +179,7 @@ def run_cli(args) -> int:
             from .peer import run_splishsplash
         except ImportError:
             raise BadInput("bench --peer splishsplash: the peer runner is not in this build") from None
-        rows += [
-            run_splishsplash(s.removesuffix("-dfsph"), sim_time or SIZES[s][1]) for s in sizes if s.endswith("-dfsph")
-        ]
+        rows += [run_splishsplash(case, sim_time or SIZES[f"{case}-dfsph"][1]) for case in peers]
     cols = [
         "solver",
         "method",
