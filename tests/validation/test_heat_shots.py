@@ -56,4 +56,4 @@ def test_the_lit_block_at_final_resolution_throws_no_melt_out():
         speed = np.linalg.norm(s.velocity.to_numpy()[s.n_boundary : s.n][liquid], axis=1)
         fastest = max(fastest, float(speed.max(initial=0.0)))
     assert sim.left_domain == 0
-    assert fastest < 1.0, fastest  # measured 0.51 m/s
+    assert fastest < 1.0, fastest  # measured 0.53 m/s
