@@ -162,9 +162,9 @@ def run_cli(args) -> int:
     if bad:
         raise BadInput(f"bench solver --sizes: expected some of {list(SIZES)}, got {bad}")
     peers = peer_cases(sizes) if args.peer == "splishsplash" else []
-    if args.peer == "splishsplash" and not peers:
+    if args.peer != "none" and not peers:
         raise BadInput(
-            f"bench solver --peer splishsplash: the peer runs the DFSPH dam breaks; --sizes {args.sizes} has "
+            f"bench solver --peer {args.peer}: the peer runs the DFSPH dam breaks; --sizes {args.sizes} has "
             f"none of {[s for s in SIZES if '-dfsph' in s]}"
         )
     shots = {size: load_shot(ROOT / "shots" / SIZES[size][0], args.set) for size in sizes}  # a bad --set stops here

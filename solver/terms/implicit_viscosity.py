@@ -27,10 +27,10 @@ CG starts from v*; its first residual is Δt m_i a_i(v*), the explicit viscous f
 `warm_start = true` (WarmStartedImplicitViscosity) it starts from v₀ = v* + Δv_prev, the last
 substep's viscous change Δv = v − v* of each particle (Weiler et al. 2018's warm start): a substep's
 Δv changes little from the last where the viscous force balances gravity and pressure (a hanging
-thread: 85-95 iterations a solve from v*, 42-54 warm; docs/benchmarks.md). Off by default: it moved
-the lamp-lit block onto a path whose melt, pressed into the table's particles, blew up at frame
-1022-1035 (a stopping test on every particle's preconditioned residual did not prevent it). Its Δv
-per particle is restart state. It stops at
+thread: 85-95 iterations a solve from v*, 42-54 warm; docs/benchmarks.md). Off by default: only the thread
+gains, and on the lamp-lit block it blew up (frames 1022-1035) until DFSPH's factor was bounded,
+and with the bound it still gives that shot a 1.4 m/s spike (docs/method.md). Its Δv per particle
+is restart state. It stops at
 |r| ≤ tolerance · |m v*| (plus an absolute floor) or max_iterations (then the run goes on with
 the last iterate and the shortfall is counted in `cg_stats`).
 

@@ -26,8 +26,8 @@ class ViscosityParams(Spec):
     max_iterations: Annotated[int, Field(ge=1, le=10000)] = 500  # implicit: CG iterations per substep
     # implicit: CG starts from v* plus the last substep's viscous change (Weiler et al. 2018's warm
     # start) instead of from v*: fewer iterations where viscosity balances the other forces (a
-    # hanging thread: about half); off by default, as it moved one shipped shot (the lamp) onto a
-    # path that blew up (docs/method.md)
+    # hanging thread: about half); off by default, as only the thread gains and the lamp gets a
+    # 1.4 m/s spike with it (it blew up before DFSPH's factor was bounded; docs/method.md)
     warm_start: bool = False
 
     @model_validator(mode="after")
