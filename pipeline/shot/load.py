@@ -99,6 +99,7 @@ def _load(path: Path, overrides: tuple[Override, ...]) -> LoadedShot:
     _curves(path, spec, problems, assets)
     problems += placement_problems(path, spec)
     _check_terms(path, spec, problems)
+    _check_viscoelasticity(path, spec, materials, problems)
     if not problems:  # meshes count as empty here; the preflight counts them (pipeline/preflight.py)
         problems += budget.problems(path, spec, budget.estimate(spec))
     if problems:
@@ -382,6 +383,43 @@ def _check_terms(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:
                 )
             )
             break
+
+
+def _check_viscoelasticity(path: Path, spec: Shot, materials: dict, problems: list[ShotProblem]) -> None:
+    """[terms.viscoelasticity]: its stiff part is the implicit viscosity's solve; G(T) from every
+    melting material unless the term fixes G or λ."""
+    ve = spec.terms.viscoelasticity
+    if ve is None:
+        return
+    visc = spec.terms.viscosity
+    if visc is None:
+        problems.append(
+            ShotProblem(
+                path, "terms.viscoelasticity", "a [terms.viscosity] table too (the Maxwell element's viscosity μ(T))"
+            )
+        )
+    elif visc.method == "explicit":
+        problems.append(
+            ShotProblem(
+                path,
+                "terms.viscosity.method",
+                '"implicit" or "auto" with [terms.viscoelasticity] (its stiff part is the implicit solve)',
+                repr(visc.method),
+            )
+        )
+    if ve.shear_modulus is not None or ve.relaxation_time is not None:
+        return
+    for k, obj in enumerate(spec.objects):
+        mat = materials.get(obj.name)
+        if mat is not None and mat.shear_modulus_table is None:
+            problems.append(
+                ShotProblem(
+                    path,
+                    f"objects[{k}].material_overrides.shear_modulus_table",
+                    f"a [[temperature_c, shear_modulus_pa], ...] table ({obj.material!r} has none; "
+                    "or terms.viscoelasticity.shear_modulus / relaxation_time)",
+                )
+            )
 
 
 def _check_map_colliders(path: Path, spec: Shot, problems: list[ShotProblem]) -> None:

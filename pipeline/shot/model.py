@@ -20,6 +20,20 @@ from .terms import TERMS
 # (solver/services/object_tables.py MAX_TABLE_ROWS)
 MAX_VISCOSITY_ROWS = 16
 ViscosityTable = Annotated[tuple[tuple[Celsius, PositiveFloat], ...], Field(max_length=MAX_VISCOSITY_ROWS)]
+# [temperature_c, shear_modulus_pa] rows of the melt's elastic modulus G(T) ([terms.viscoelasticity])
+ModulusTable = ViscosityTable
+
+
+def _increasing_rows(v: tuple[tuple[float, float], ...] | None, what: str):
+    """A temperature table: at least one row, rows by strictly increasing temperature."""
+    if v is None:
+        return v
+    if len(v) < 1:
+        raise ValueError(f"at least one [temperature_c, {what}] row")
+    temps = [t for t, _ in v]
+    if temps != sorted(temps) or len(set(temps)) != len(temps):
+        raise ValueError("rows sorted by strictly increasing temperature")
+    return v
 
 
 # ---------------------------------------------------------------- [shot]
@@ -55,8 +69,15 @@ class MaterialOverrides(Spec):
     youngs_modulus: Annotated[float, Field(ge=0)] | None = None
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] | None = None
     viscosity_table: ViscosityTable | None = None
+    shear_modulus_table: ModulusTable | None = None
+    yield_stress: Annotated[float, Field(ge=0)] | None = None
     surface_tension: Annotated[float, Field(gt=0, le=1.0)] | None = None
     contact_angle_deg: Annotated[float, Field(ge=0, lt=180)] | None = None
+
+    @field_validator("viscosity_table", "shear_modulus_table")
+    @classmethod
+    def _sorted(cls, v, info):
+        return _increasing_rows(v, "viscosity_pa_s" if info.field_name == "viscosity_table" else "shear_modulus_pa")
 
 
 class Material(Spec):
@@ -75,19 +96,18 @@ class Material(Spec):
     youngs_modulus: Annotated[float, Field(ge=0)]
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)]
     viscosity_table: ViscosityTable  # [temperature_c, viscosity_pa_s] rows
+    # the melt's elastic shear modulus G(T), [temperature_c, pa] rows, and the stress above which its
+    # Maxwell element flows (0: it flows at any stress); read by [terms.viscoelasticity] only
+    shear_modulus_table: ModulusTable | None = None
+    yield_stress: Annotated[float, Field(ge=0)] = 0.0
     surface_tension: Annotated[float, Field(gt=0, le=1.0)]  # N/m, of the melt against air
     contact_angle_deg: Annotated[float, Field(ge=0, lt=180)]  # of the melt on the solids it touches
     sources: tuple[str, ...] = ()
 
-    @field_validator("viscosity_table")
+    @field_validator("viscosity_table", "shear_modulus_table")
     @classmethod
-    def _sorted(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
-        if len(v) < 1:
-            raise ValueError("at least one [temperature_c, viscosity_pa_s] row")
-        temps = [t for t, _ in v]
-        if temps != sorted(temps) or len(set(temps)) != len(temps):
-            raise ValueError("rows sorted by strictly increasing temperature")
-        return v
+    def _sorted(cls, v, info):
+        return _increasing_rows(v, "viscosity_pa_s" if info.field_name == "viscosity_table" else "shear_modulus_pa")
 
     @model_validator(mode="after")
     def _points(self) -> Material:

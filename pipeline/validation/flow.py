@@ -113,27 +113,24 @@ def poiseuille_reference(y, t, L=1e-3, nu=1e-6, F=2e-4, terms=200):
     return u
 
 
-def poiseuille(
-    quick: bool,
-    arch: str,
-    laplacian: str = "morris",
+def poiseuille_shot(
+    layers: int,
     nu: float = 1e-6,
     kernel: str = "cubic",
     method: str = "explicit",
-    times: tuple | None = None,
-    layers: int | None = None,
+    laplacian: str = "morris",
     walls: str = "particles",
-) -> CaseResult:
-    """Morris, Fox & Zhu 1997 start-up flow between plates: relative L2 of u(y, t) ≤ 2 %."""
+    extra: str = "",
+) -> tuple[str, float, float]:
+    """The start-up flow between plates y = 0 and L = 1 mm, driven by the body force F along x
+    (periodic in x and z), `layers` particles across; `extra`: more TOML (a term). Returns (the
+    shot, L, F)."""
     L, F = 1e-3, 2e-4 * (nu / 1e-6)
-    n = layers or (16 if quick else 30)
-    s = L / n
+    s = L / layers
     lx, lz = 8 * s, 6 * s
     u_max = F * L**2 / (8 * nu)
     # Morris et al. 1997 size c so that density varies by δ ≈ 1 %: c² ≥ max(U², ν U / L, F L) / δ
     sound_speed = math.sqrt(max(u_max**2, nu * u_max / L, F * L) / 0.01)
-    if times is None:
-        times = (0.05, 0.2, 1.0) if nu == 1e-6 else (0.05 * 1e-6 / nu, 0.2 * 1e-6 / nu, 1.0 * 1e-6 / nu)
     text = f"""
 [shot]
 name = "poiseuille"
@@ -161,7 +158,26 @@ clamp_negative = false
 [terms.viscosity]
 method = "{method}"
 laplacian = "{laplacian}"
-"""
+{extra}"""
+    return text, L, F
+
+
+def poiseuille(
+    quick: bool,
+    arch: str,
+    laplacian: str = "morris",
+    nu: float = 1e-6,
+    kernel: str = "cubic",
+    method: str = "explicit",
+    times: tuple | None = None,
+    layers: int | None = None,
+    walls: str = "particles",
+) -> CaseResult:
+    """Morris, Fox & Zhu 1997 start-up flow between plates: relative L2 of u(y, t) ≤ 2 %."""
+    n = layers or (16 if quick else 30)
+    text, L, F = poiseuille_shot(n, nu, kernel, method, laplacian, walls)
+    if times is None:
+        times = (0.05, 0.2, 1.0) if nu == 1e-6 else (0.05 * 1e-6 / nu, 0.2 * 1e-6 / nu, 1.0 * 1e-6 / nu)
     t0 = time.perf_counter()
     sim = _simulation(text, arch)
     errors = {}

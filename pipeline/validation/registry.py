@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from . import flow, heat, splitting, stability, walls
+from . import flow, heat, splitting, stability, viscoelastic, walls
 from .common import CaseResult
 
 
@@ -61,6 +61,11 @@ CASES: dict[str, Case] = {
     "poiseuille_implicit": Case(stability.poiseuille_implicit, quick=True),
     "cantilever": Case(stability.cantilever, quick=True),
     "viscosity_sweep": Case(stability.viscosity_sweep, quick=True),
+    # the viscoelastic melt ([terms.viscoelasticity])
+    "maxwell_relaxation": Case(viscoelastic.maxwell_relaxation, quick=True),
+    "maxwell_poiseuille": Case(viscoelastic.maxwell_poiseuille, quick=True),
+    "maxwell_newtonian_limit": Case(viscoelastic.maxwell_newtonian_limit, quick=True),
+    "viscoelastic_sweep": Case(viscoelastic.viscoelastic_sweep, quick=True),
     # adaptive splitting
     "split_mass": Case(splitting.split_mass, quick=True),
     "hydrostatic_band": Case(splitting.hydrostatic_band, quick=True),

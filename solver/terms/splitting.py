@@ -29,8 +29,8 @@ Merge (every `merge.every` substeps, `merge.enabled`): s + 1 liquid particles of
 one object, each slower than `merge.max_speed`, in bulk (at least `merge.min_neighbours`
 neighbours) and not meeting the split criterion, the partners within the first's kernel radius
 and moving within `merge.max_speed` of it, become one particle of the level below: mass the sum,
-position and velocity mass-weighted (momentum kept), temperature and specific enthalpy
-mass-weighted, the first particle's id and other fields. One serial pass in index order, so the
+position and velocity mass-weighted (momentum kept), temperature, specific enthalpy and the
+viscoelastic stress mass-weighted, the first particle's id and other fields. One serial pass in index order, so the
 pairing is the same on every run.
 
 Mixed sizes (eqs. 28-29) in the pair sums are the kernels' and tables' (`Role.CHANGES_H`: the
@@ -103,6 +103,7 @@ class AdaptiveSplitting(Term):
         self.merge_neighbours = int(m.min_neighbours)
         self.gravity = ti.math.vec3(*ctx.gravity)
         self.has_enthalpy = hasattr(ctx.state, "enthalpy")
+        self.has_stress = hasattr(ctx.state, "elastic_stress")  # the viscoelastic melt's τ
         self.tables = ctx.require(ObjectTables)
         self._count = ti.field(ti.i32, ())
         self._level = ti.field(ti.i32, ())
@@ -303,6 +304,9 @@ class AdaptiveSplitting(Term):
                         mh = ti.cast(0.0, ti.f64)
                         if ti.static(self.has_enthalpy):
                             mh = ti.cast(m, ti.f64) * s.enthalpy[i]
+                        m_tau = ti.Vector.zero(ti.f32, 6)
+                        if ti.static(self.has_stress):
+                            m_tau = m * s.elastic_stress[i]
                         for c in range(self.children):
                             j = self.partner[c]
                             mj = s.mass[j]
@@ -312,6 +316,8 @@ class AdaptiveSplitting(Term):
                             mt += mj * s.temperature[j]
                             if ti.static(self.has_enthalpy):
                                 mh += ti.cast(mj, ti.f64) * s.enthalpy[j]
+                            if ti.static(self.has_stress):
+                                m_tau += mj * s.elastic_stress[j]
                             s.split_claimed[j] = 1
                             s.mask[j] = 0
                         s.split_claimed[i] = 1
@@ -320,6 +326,8 @@ class AdaptiveSplitting(Term):
                         s.temperature[i] = mt / m
                         if ti.static(self.has_enthalpy):
                             s.enthalpy[i] = mh / ti.cast(m, ti.f64)
+                        if ti.static(self.has_stress):
+                            s.elastic_stress[i] = m_tau / m
                         s.mass[i] = m
                         s.h[i] /= self.shrink
                         s.radius[i] /= self.shrink

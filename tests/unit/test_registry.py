@@ -54,6 +54,7 @@ def test_hook_order_follows_the_declared_phases():
         "rigid_remnants",
         "ghost",
         "viscosity",
+        "viscoelasticity",  # after the viscosity: reads its μ, then replaces it for its solve
         "surface_tension",
         "adhesion",
         "xsph",

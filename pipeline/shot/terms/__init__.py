@@ -23,6 +23,7 @@ from .radiation import RadiationParams
 from .rigid import RigidRemnantsParams
 from .splitting import SplittingParams
 from .surface_tension import AdhesionParams, SurfaceTensionParams
+from .viscoelasticity import ViscoelasticityParams
 from .viscosity import ViscosityParams
 from .xsph import XsphParams
 
@@ -41,6 +42,8 @@ TERMS: dict[str, TermEntry] = {
     "rigid_remnants": TermEntry(RigidRemnantsParams, "rigid:RigidRemnants"),  # Akinci et al. 2012 coupling
     "ghost": TermEntry(GhostParams, "ghost:GhostSph"),  # seed section 3.2.2, Schechter & Bridson 2012
     "viscosity": TermEntry(ViscosityParams, "viscosity:Viscosity"),  # seed eqs. 9/29; Weiler et al. 2018
+    # upper-convected Maxwell melt, G(T) and μ(T) (seed abstract); after the viscosity, whose solve it shares
+    "viscoelasticity": TermEntry(ViscoelasticityParams, "viscoelasticity:Viscoelasticity"),
     "surface_tension": TermEntry(SurfaceTensionParams, "surface_tension:SurfaceTension"),  # Akinci et al. 2013
     "adhesion": TermEntry(AdhesionParams, "surface_tension:Adhesion"),  # Akinci et al. 2013
     "xsph": TermEntry(XsphParams, "xsph:Xsph"),  # seed eq. 14
