@@ -407,6 +407,16 @@ def _check_viscoelasticity(path: Path, spec: Shot, materials: dict, problems: li
                 repr(visc.method),
             )
         )
+    # the stress's boundary terms are written for boundary particles only (docs/method.md)
+    if spec.domain.walls == "map":
+        problems.append(
+            ShotProblem(path, "domain.walls", '"particles" or "none" with [terms.viscoelasticity]', '"map"')
+        )
+    for k, c in enumerate(spec.colliders):
+        if c.boundary == "map":
+            problems.append(
+                ShotProblem(path, f"colliders[{k}].boundary", '"particles" with [terms.viscoelasticity]', '"map"')
+            )
     if ve.shear_modulus is not None or ve.relaxation_time is not None:
         return
     for k, obj in enumerate(spec.objects):

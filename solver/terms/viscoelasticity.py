@@ -29,7 +29,9 @@ stress at zero, as the solid's own (corotated) stress has faded to zero at the m
 (elasticity.py, softening_k); a particle that sets drops τ. Split children copy τ; a merge takes the
 mass-weighted mean (splitting.py). τ is restart state (cache attribute `elastic_stress`).
 Solid neighbours take the viscosity term's no-slip extrapolation for ∇v and the particle's own τ
-(a mirror) in ∇·τ. Step limit: dt ≤ convected_cfl / max |L| (the explicit convected rate).
+(a mirror) in ∇·τ; volume-map walls and colliders are refused at load (a ball dropped on a map
+plate threw its melt out). Step limits: dt ≤ convected_cfl / max |L| (the explicit convected rate)
+and dt ≤ wave_cfl · spacing / √(a G / ρ) (the shear waves of the stress carried explicitly).
 Reads: position, velocity, mass, density, temperature, mu, phase, object. Writes: elastic_stress,
 mu (the substep's b, which the implicit viscosity solves with).
 """
@@ -118,6 +120,8 @@ class Viscoelasticity(Term):
         self.max_rate = ti.field(ti.f32, ())  # max |L| of the last substep
         self.max_stiffness = ti.field(ti.f32, ())  # max G Δt² / (ρ h²) of the last substep
         self.max_modulus = ti.field(ti.f32, ())
+        self.max_wave2 = ti.field(ti.f32, ())  # max a G / ρ: the squared speed of the explicit stress's waves
+        self.wave_cfl = float(params.wave_cfl)
         self._dt = 0.0
         self.viscosity = None  # the viscosity term: its μ, its no-slip wall map and its solve
 
@@ -194,6 +198,7 @@ class Viscoelasticity(Term):
         self.max_rate[None] = 0.0
         self.max_stiffness[None] = 0.0
         self.max_modulus[None] = 0.0
+        self.max_wave2[None] = 0.0
         self.viscosity.mu_max[None] = 0.0
         ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
@@ -221,6 +226,7 @@ class Viscoelasticity(Term):
                 ti.atomic_max(self.viscosity.mu_max[None], b / s.density[i])
                 ti.atomic_max(self.max_rate[None], ti.sqrt((L * L).sum()))
                 ti.atomic_max(self.max_modulus[None], G)
+                ti.atomic_max(self.max_wave2[None], a * G / s.density[i])
                 h = s.h[i]
                 ti.atomic_max(self.max_stiffness[None], G * dt * dt / (s.density[i] * h * h))
             else:
@@ -244,14 +250,6 @@ class Viscoelasticity(Term):
             out = self.tables.ghost_mass(i) * 2.0 / (rho_i * rho_i) * (ti_ @ grad)
         return out
 
-    @ti.func
-    def accel_wall_map(self, i: ti.i32) -> ti.math.vec3:
-        """The map walls as a mirror of τ_i: 2 τ_i ρ0 ∫_B ∇W / ρ_i² (the ghost sum's integral)."""
-        s = self.ctx.state
-        rho = s.density[i]
-        rho0 = self.tables.rest_density[s.object[i]]
-        return 2.0 * rho0 / (rho * rho) * (to_matrix(s.elastic_stress[i]) @ self.ctx.walls.grad[i])
-
     @ti.kernel
     def _produce(self, dt: ti.f32):
         """After the implicit solve: τ += 2 b D'(v) with the solved velocities (D' deviatoric)."""
@@ -268,10 +266,15 @@ class Viscoelasticity(Term):
         self._produce(dt)
 
     def dt_limit(self) -> tuple[float, str]:
-        rate = float(self.max_rate[None])
-        if rate <= 0 or not math.isfinite(rate):
-            return float("inf"), self.name
-        return self.convected_cfl / rate, self.name
+        """The explicit parts' limits: the convected rate, and the shear waves of the stress carried
+        from earlier substeps (a G; the substep's own part is implicit)."""
+        rate, wave2 = float(self.max_rate[None]), float(self.max_wave2[None])
+        limit = float("inf")
+        if rate > 0 and math.isfinite(rate):
+            limit = self.convected_cfl / rate
+        if wave2 > 0 and math.isfinite(wave2):
+            limit = min(limit, self.wave_cfl * self.ctx.min_spacing / math.sqrt(wave2))
+        return limit, self.name
 
     def stats(self) -> dict:
         return {

@@ -39,6 +39,7 @@ def maxwell_text(extra: str = MAXWELL) -> str:
         ("explicit", "terms.viscosity.method"),
         ("no_table", "objects[0].material_overrides.shear_modulus_table"),
         ("no_viscosity", "terms.viscoelasticity"),
+        ("map_walls", "domain.walls"),
     ],
 )
 def test_bad_input_is_refused_naming_the_key_and_nothing_is_written(tmp_path, tallow_cmd, change, key):
@@ -58,6 +59,8 @@ def test_bad_input_is_refused_naming_the_key_and_nothing_is_written(tmp_path, ta
         text = text.replace('method = "implicit"', 'method = "explicit"')
     elif change == "no_table":  # water has no G(T) and the term fixes neither G nor λ
         text = text.replace("shear_modulus = 50.0\n", "")
+    elif change == "map_walls":  # the stress's boundary terms are the particles' only
+        text = text.replace("[domain]\n", '[domain]\nwalls = "map"\n')
     elif change == "no_viscosity":
         text = text.replace('[terms.viscosity]\nmethod = "implicit"\nviscosity = 5.0\n', "")
     shot = tmp_path / "bad.toml"

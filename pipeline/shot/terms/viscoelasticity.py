@@ -27,6 +27,8 @@ class ViscoelasticityParams(Spec):
     initial_strain: Strain | None = None
     # dt ≤ convected_cfl / max |∇v| (the upper-convected rate is integrated explicitly)
     convected_cfl: Annotated[float, Field(gt=0, le=1.0)] = 0.25
+    # dt ≤ wave_cfl · spacing / √(a G / ρ): the shear waves of the stress carried explicitly
+    wave_cfl: Annotated[float, Field(gt=0, le=1.0)] = 0.4
 
     @model_validator(mode="after")
     def _one_modulus(self) -> ViscoelasticityParams:
