@@ -46,6 +46,10 @@ class RunDirs:
         return self.root / "vdb"
 
     @property
+    def vtk(self) -> Path:
+        return self.root / "vtk"
+
+    @property
     def logs(self) -> Path:
         return self.root / "logs"
 
@@ -66,7 +70,9 @@ STAGES: dict[str, tuple[str, str]] = {
     "render": ("render.stage", "render_stage"),
     "usd": ("render.export.usd_points", "usd_stage"),
     "vdb": ("render.export.vdb_volume", "vdb_stage"),
+    "vtk": ("render.export.vtk_series", "vtk_stage"),
 }
+# what `run` and `batch` do unless --stages says otherwise; vtk (ParaView / pyvista) runs when named
 DEFAULT_STAGES = ("simulate", "render", "usd", "vdb")
 
 
@@ -88,6 +94,7 @@ def stage_enabled(shot: LoadedShot, name: str) -> bool:
         "render": spec.render.enabled,
         "usd": spec.export.usd.enabled,
         "vdb": spec.export.vdb.enabled,
+        "vtk": spec.export.vtk.enabled,
     }[name]
 
 

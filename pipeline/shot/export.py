@@ -16,6 +16,12 @@ scene = true               # the render camera, lights (render lights, heat sour
 voxel_size = 0.004         # m; default: the finest object spacing
 python = "/usr/bin/python3"  # interpreter that has pyopenvdb (Debian python3-openvdb)
 grids = ["density", "temperature", "vel"]
+
+[export.vtk]               # run only when named: `--stages vtk` (ParaView / pyvista, docs/method.md Outputs)
+boundary = true            # the boundary particles (phase 2) too, so each .vtp holds the whole cache frame
+surface = true             # the wax surface per frame ([export.usd] surface_iso / surface_smoothing, VDB voxels)
+colliders = true           # collider meshes rebuilt from [[colliders]] shapes, one static .vtp each
+compression = "zlib"       # zlib | lz4 | none: VTK's XML appended-data compressor
 """
 
 from __future__ import annotations
@@ -84,6 +90,15 @@ class VdbSpec(_Spec):
         return _unique(v)
 
 
+class VtkSpec(_Spec):
+    enabled: bool = True  # the stage runs when `--stages` names it (it is not in the default stages)
+    boundary: bool = True  # write the boundary particles (phase 2) too: the .vtp holds every particle of the frame
+    surface: bool = True  # the wax surface per frame (the USD stage's: its iso level and smoothing, the VDB voxels)
+    colliders: bool = True  # collider meshes from the shot's [[colliders]] shapes
+    compression: Literal["zlib", "lz4", "none"] = "zlib"
+
+
 class ExportSpec(_Spec):
     usd: UsdSpec = UsdSpec()
     vdb: VdbSpec = VdbSpec()
+    vtk: VtkSpec = VtkSpec()
