@@ -14,7 +14,7 @@ import uuid
 from pathlib import Path
 
 from ..errors import BadInput
-from ..stages import STAGES, RunDirs, lock_run, unlock_run
+from ..stages import DEFAULT_STAGES, STAGES, RunDirs, lock_run, unlock_run
 from .plan import member_tasks, parse_wedge, plan_members
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -66,8 +66,8 @@ def add_parser(sub, stages_type, override_type) -> None:
     b.add_argument(
         "--stages",
         type=stages_type,
-        default=list(STAGES),
-        help=f"comma list of {','.join(STAGES)} (default: all the shot enables)",
+        default=list(DEFAULT_STAGES),
+        help=f"comma list of {','.join(STAGES)} (default: {','.join(DEFAULT_STAGES)}, those the shot enables)",
     )
     b.add_argument(
         "--chunk", type=_positive, default=DEFAULT_CHUNK, help=f"frames per render/VDB task ({DEFAULT_CHUNK})"

@@ -58,7 +58,7 @@ class MemberRun:
             return True
         if spec.kind in CHUNKED:
             return self.simulated_to >= spec.frames[1]
-        if spec.kind == "usd":
+        if spec.kind in ("usd", "vtk"):  # one series over the whole range
             return self.simulated_to >= end
         if spec.kind == "sheet":  # every render chunk finished
             renders = [n for n in (*running, *(t.name for t in self.waiting)) if n.startswith("render ")]

@@ -199,12 +199,14 @@ def _simulate(shot: LoadedShot, dirs: RunDirs, spec: TaskSpec, reporter) -> dict
 def _stage_outputs(shot: LoadedShot, dirs: RunDirs, kind: str, frames: tuple[int, int]) -> list[Path]:
     if kind == "usd":
         return sorted(p for p in dirs.usd.rglob(f"{shot.name}.*usdc"))
+    if kind == "vtk":
+        return sorted([*dirs.vtk.glob(f"{shot.name}.*.vtp"), dirs.vtk / f"{shot.name}.pvd"])
     folder = dirs.render if kind == "render" else dirs.vdb
     return sorted(p for f in range(frames[0], frames[1] + 1) for p in folder.glob(f"{shot.name}.{f:04d}.*"))
 
 
 def _export(shot: LoadedShot, dirs: RunDirs, spec: TaskSpec, reporter) -> dict:
-    """render / vdb over a frame chunk, usd over the whole range."""
+    """render / vdb over a frame chunk, usd and vtk over the whole range."""
     inputs = records.cache_inputs(dirs.root, spec.frames)
     record = records.record_path(dirs.root, spec.kind, spec.frames)
     if records.is_done(record, shot.hash, inputs):
@@ -233,4 +235,4 @@ def _sheet(shot: LoadedShot, dirs: RunDirs, spec: TaskSpec, reporter) -> dict:
     return {"status": "done", "frames": len(written), "figures": {"contact_sheet": str(sheet)}}
 
 
-_RUNNERS = {"simulate": _simulate, "render": _export, "usd": _export, "vdb": _export, "sheet": _sheet}
+_RUNNERS = {"simulate": _simulate, "render": _export, "usd": _export, "vdb": _export, "vtk": _export, "sheet": _sheet}
