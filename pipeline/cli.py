@@ -44,6 +44,18 @@ def _stages(text: str) -> list[str]:
     return names
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+        if not (16 <= w <= 8192 and 16 <= h <= 8192):
+            raise ValueError
+        return w, h
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--size: expected WxH, 16 to 8192 pixels each (e.g. 1280x720), got {text!r}"
+        ) from None
+
+
 def _override(text: str):
     from .shot.overrides import OverrideError, parse_override
 
@@ -108,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--stages",
         type=_stages,
         default=list(DEFAULT_STAGES),
-        help=f"comma list of {','.join(STAGES)} (default: all the shot enables)",
+        help=f"comma list of {','.join(STAGES)} (default: {','.join(DEFAULT_STAGES)}, those the shot enables)",
     )
     r.add_argument("--resume", action="store_true", help="continue the cache from its last complete frame")
     r.add_argument("--overwrite", action="store_true", help="replace a cache of a different shot version")
@@ -117,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name, stages, helptext in (
         ("render", "render", "render an existing cache to frames"),
-        ("export", "usd,vdb", "export an existing cache to USD and VDB"),
+        ("export", "usd,vdb", "export an existing cache to USD and VDB (and VTK: --stages vtk)"),
     ):
         e = sub.add_parser(name, help=helptext)
         e.add_argument("shot", type=Path, metavar="SHOT")
@@ -129,6 +141,22 @@ def build_parser() -> argparse.ArgumentParser:
     from .batch.cli import add_parser as add_batch_parser  # argparse only: dask loads when a batch runs
 
     add_batch_parser(sub, _stages, _override)
+
+    w = sub.add_parser("view", help="show a cache frame's particles (pyvista), or render them off-screen to a PNG")
+    w.add_argument("cache", type=Path, metavar="CACHE_DIR")
+    w.add_argument("--frame", type=int, metavar="F", help="the frame (default: the last on disk)")
+    w.add_argument(
+        "--color",
+        default="temperature",
+        metavar="ATTR",
+        help="a scalar attribute of the cache (temperature, phase, split_level, density, ...) or speed, "
+        "temperature_c (default temperature)",
+    )
+    w.add_argument("--screenshot", type=Path, metavar="PNG", help="render off-screen (no display needed) to PNG")
+    w.add_argument("--size", type=_size, default=(1280, 720), metavar="WxH", help="window size (default 1280x720)")
+    w.add_argument(
+        "--shot", type=Path, metavar="SHOT", help="draw the shot's collider meshes (default: boundary particles)"
+    )
 
     i = sub.add_parser("info", help="describe a cache folder")
     i.add_argument("cache", type=Path, metavar="CACHE_DIR")
@@ -202,6 +230,7 @@ def _dispatch(argv: list[str] | None) -> int:
             "render": cmd_run,
             "export": cmd_run,
             "info": cmd_info,
+            "view": cmd_view,
             "validate": cmd_validate,
             "bench": cmd_bench,
             "batch": cmd_batch,
@@ -287,7 +316,7 @@ def _check_run_folder(dirs: RunDirs, what: str) -> None:
             if not os.access(p, os.W_OK | os.X_OK):
                 raise BadInput(f"{what} {root}: expected a folder this user can write to ({p} is not writable)")
             break
-    for sub in (dirs.cache, dirs.render, dirs.usd, dirs.vdb, dirs.logs):
+    for sub in (dirs.cache, dirs.render, dirs.usd, dirs.vdb, dirs.vtk, dirs.logs):
         if (sub.exists() or sub.is_symlink()) and not sub.is_dir():
             raise BadInput(f"{what} {root}: expected {sub} to be a folder, got a file")
 
@@ -354,6 +383,17 @@ def cmd_info(args) -> int:
             if k == "damaged_frames":
                 v = "none" if not v else "".join(f"\n{'':>22}{f}: {problem}" for f, problem in v.items())
             print(f"{k:>20}: {v}")
+    return EXIT_OK
+
+
+def cmd_view(args) -> int:
+    """One frame in a pyvista window, or off-screen to --screenshot; prints what was drawn (JSON)."""
+    shot = load_shot(args.shot) if args.shot else None
+    from render.view import view  # pyvista and VTK load here only
+
+    info = view(args.cache, args.frame, args.color, args.screenshot, args.size, shot)
+    if args.screenshot is not None:
+        print(json.dumps(info, indent=2))
     return EXIT_OK
 
 
