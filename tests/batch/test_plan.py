@@ -10,7 +10,7 @@ from pipeline.batch import records
 from pipeline.batch.plan import folder_label, member_tasks, parse_wedge, plan_members
 from pipeline.cli import main
 from pipeline.shot.overrides import OverrideError, parse_override
-from pipeline.stages import STAGES
+from pipeline.stages import DEFAULT_STAGES, STAGES
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ROOT / "tests" / "shots" / "tiny_drop.toml"
@@ -34,7 +34,9 @@ def test_folder_label_names_the_values():
 
 def test_members_are_every_combination_each_validated(tmp_path):
     wedges = [parse_wedge("terms.ghost.friction=0.2,-1"), parse_wedge("terms.xsph.epsilon=0.1,0.3")]
-    members = plan_members([TINY], [parse_override("solver.reorder_every=5")], wedges, tmp_path, list(STAGES), False)
+    members = plan_members(
+        [TINY], [parse_override("solver.reorder_every=5")], wedges, tmp_path, list(DEFAULT_STAGES), False
+    )
     assert len(members) == 4
     good = [m for m in members if m.problem is None]
     bad = [m for m in members if m.problem is not None]
@@ -54,13 +56,13 @@ def test_a_member_whose_cache_is_another_shot_version_is_refused_without_overwri
     run = tmp_path / "tiny_drop" / "cache"
     run.mkdir(parents=True)
     (run / "manifest.json").write_text('{"shot": {"name": "tiny_drop", "hash": "0123456789abcdef"}}')
-    [m] = plan_members([TINY], [], [], tmp_path, list(STAGES), False)
+    [m] = plan_members([TINY], [], [], tmp_path, list(DEFAULT_STAGES), False)
     assert "holds a run of another shot version" in m.problem and "--overwrite" in m.problem
-    [m] = plan_members([TINY], [], [], tmp_path, list(STAGES), True)
+    [m] = plan_members([TINY], [], [], tmp_path, list(DEFAULT_STAGES), True)
     assert m.problem is None
 
 
-def test_member_tasks_chunk_render_and_vdb_and_export_usd_once(tmp_path):
+def test_member_tasks_chunk_render_and_vdb_and_export_usd_and_vtk_once(tmp_path):
     on = [parse_override("render.enabled=true"), parse_override("export.usd.enabled=true")]
     on += [parse_override("export.vdb.enabled=true"), parse_override("shot.frames=[1001, 1010]")]
     [m] = plan_members([TINY], on, [], tmp_path, list(STAGES), False)
@@ -74,6 +76,7 @@ def test_member_tasks_chunk_render_and_vdb_and_export_usd_once(tmp_path):
         "vdb 1001-1004",
         "vdb 1005-1008",
         "vdb 1009-1010",
+        "vtk",  # named in --stages (list(STAGES)): one series over the whole range
         "sheet",
     ]
     assert {t.shot_hash for t in tasks} == {m.shot.hash} and tasks[0].frames == (1001, 1010)
