@@ -117,8 +117,11 @@ def _draw(reader: CacheReader, fr: Frame, color: str, unit: str, screenshot: Pat
         cloud = pv.PolyData(np.ascontiguousarray(position[fluid], dtype=np.float32))
         values = DERIVED[color].values(color, fr, fluid) if color in DERIVED else fr[color][fluid]
         cloud.point_data[title] = values
-        bar = {"title": title, "color": "black", "vertical": True, "fmt": "%.4g"}
+        bar = {"title": title, "color": "black", "vertical": True, "fmt": "%.4g", "position_x": 0.78}
         style = {"cmap": "inferno"}
+        if len(values) and float(np.ptp(values)) == 0.0:  # one value (a fresh frame): mid-scale, not the black end
+            v = float(values[0])
+            style["clim"] = [v - max(abs(v) * 1e-3, 1e-9), v + max(abs(v) * 1e-3, 1e-9)]
         if np.issubdtype(np.asarray(values).dtype, np.integer):  # codes and counts: one colour per value
             lo, hi = (0, 1) if color == "phase" else (int(values.min()), int(values.max()))
             names = {0: "solid", 1: "liquid"} if color == "phase" else {}
