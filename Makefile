@@ -28,7 +28,8 @@ help:
 
 setup: system venv
 
-# Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export, bpy's X11/GL libraries.
+# Debian system packages: Mesa EGL/OSMesa for headless GL (the renderer, and the VTK wheel's off-screen window
+# in `tallow view`, which it opens at run time), python3-openvdb for VDB export, bpy's X11/GL libraries.
 system:
 	@if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
 	  missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
