@@ -171,8 +171,9 @@ def mesh_polydata(vertices: np.ndarray, faces: np.ndarray, point_arrays: dict[st
     return data, keep
 
 
-def write_polydata(data: vtkPolyData, path: Path, compression: str = "zlib") -> None:
-    """VTK's XML PolyData writer: appended raw binary, 64-bit headers, `compression`."""
+def write_polydata(data: vtkPolyData, path: Path, compression: str = "zlib", final: Path | None = None) -> None:
+    """VTK's XML PolyData writer: appended raw binary, 64-bit headers, `compression`. `final`: where the
+    file goes once written (named in the error)."""
     writer = vtkXMLPolyDataWriter()
     writer.SetInputData(data)
     writer.SetFileName(str(path))
@@ -185,7 +186,10 @@ def write_polydata(data: vtkPolyData, path: Path, compression: str = "zlib") -> 
         "none": writer.SetCompressorTypeToNone,
     }[compression]()
     if writer.Write() != 1 or writer.GetErrorCode() != 0:
-        raise RunFailure(f"{path}: VTK's writer failed (error code {writer.GetErrorCode()}); is the disk full?")
+        raise RunFailure(
+            f"{final or path}: VTK's writer failed (error code {writer.GetErrorCode()}: a full disk or a file-size "
+            "limit?); nothing was moved into place, the previous export is as it was"
+        )
 
 
 def pvd_text(entries: list[tuple[float, int, str, str]]) -> str:
@@ -269,7 +273,7 @@ def export_vtk(
                 mesh = collider_mesh(collider.shape, shot.assets.get(f"colliders[{i}].shape.path"))
                 data, _keep = mesh_polydata(np.asarray(mesh.vertices), np.asarray(mesh.faces), {})
                 path = collider_path(out_dir, m.shot_name, collider.name)
-                write_polydata(data, scratch / path.name, spec.compression)
+                write_polydata(data, scratch / path.name, spec.compression, path)
                 colliders.append((collider.name, path.name))
                 names.append(path.name)
         for done, f in enumerate(frames, 1):
@@ -278,13 +282,13 @@ def export_vtk(
                 t = frame_time(fr)
                 data, count, _keep = particles_polydata(fr, spec.boundary)
                 path = particles_path(out_dir, m.shot_name, f)
-                write_polydata(data, scratch / path.name, spec.compression)
+                write_polydata(data, scratch / path.name, spec.compression, path)
                 particles += count
                 entries.append((t, 0, "particles", path.name))
                 names.append(path.name)
                 if surface is not None and spec.surface:
                     path = surface_path(out_dir, m.shot_name, f)
-                    write_polydata(_surface_polydata(fr, surface)[0], scratch / path.name, spec.compression)
+                    write_polydata(_surface_polydata(fr, surface)[0], scratch / path.name, spec.compression, path)
                     entries.append((t, 1, "surface", path.name))
                     names.append(path.name)
             for k, (name, file) in enumerate(colliders):

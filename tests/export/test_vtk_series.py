@@ -161,3 +161,24 @@ def _dead_pid() -> int:
     except ProcessLookupError:
         return proc.pid
     pytest.skip("the pid of an exited process was reused at once")
+
+
+def test_a_write_that_fails_part_way_leaves_the_previous_export_whole(tallow_cmd, shot_file, tmp_path):
+    """A file-size limit (RLIMIT_FSIZE: CPython ignores SIGXFSZ, so the write fails with EFBIG) stops
+    VTK's writer on the first large frame file: exit 1, the previous series and files untouched."""
+    import resource
+
+    out = tmp_path / "run"
+    write_synthetic_cache(out / "cache", particles=3000, boundary=0)
+    assert run(tallow_cmd, "export", shot_file, "--out", out, "--stages", "vtk").returncode == 0
+    before = {p.name: p.read_bytes() for p in (out / "vtk").iterdir()}
+    limit = 60_000  # bytes: above the logs and colliders, below an uncompressed frame of 3,000+ particles
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    args = [*tallow_cmd, "export", shot_file, "--out", out, "--stages", "vtk", "--set", 'export.vtk.compression="none"']
+    proc = subprocess.run(list(map(str, args)), capture_output=True, text=True, timeout=300, preexec_fn=small_files)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert f"{out / 'vtk' / 'synthetic.1001.vtp'}: VTK's writer failed" in proc.stderr
+    assert {p.name: p.read_bytes() for p in (out / "vtk").iterdir()} == before  # no scratch left, nothing changed
