@@ -182,3 +182,16 @@ def test_a_write_that_fails_part_way_leaves_the_previous_export_whole(tallow_cmd
     assert proc.returncode == 1, proc.stderr[-2000:]
     assert f"{out / 'vtk' / 'synthetic.1001.vtp'}: VTK's writer failed" in proc.stderr
     assert {p.name: p.read_bytes() for p in (out / "vtk").iterdir()} == before  # no scratch left, nothing changed
+
+
+def test_batch_runs_the_vtk_stage_once_and_skips_it_when_complete(tallow_cmd, shot_file, tmp_path):
+    """`tallow batch --stages vtk` on an existing cache (a local Dask cluster of one worker)."""
+    write_synthetic_cache(tmp_path / "synthetic" / "cache", particles=200, boundary=20)
+    args = ("batch", shot_file, "--stages", "vtk", "--workers", "1", "--out", tmp_path, "--json")
+    proc = run(tallow_cmd, *args)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    [member] = json.loads(proc.stdout)["members"]
+    assert member["status"] == "done" and member["frames"] == "4/4"
+    assert pv.get_reader(tmp_path / "synthetic" / "vtk" / "synthetic.pvd").time_values == [f / 24 for f in range(4)]
+    proc = run(tallow_cmd, *args)
+    assert proc.returncode == 0 and json.loads(proc.stdout)["members"][0]["status"] == "skipped", proc.stderr
