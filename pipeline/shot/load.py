@@ -406,11 +406,20 @@ def _check_map_colliders(path: Path, spec: Shot, problems: list[ShotProblem]) ->
 
 
 def _hash(spec: Shot, assets: dict[str, Path]) -> str:
-    h = hashlib.sha256(json.dumps(spec.model_dump(mode="json"), sort_keys=True).encode())
+    h = hashlib.sha256(json.dumps(hashed_document(spec), sort_keys=True).encode())
     for key in sorted(assets):
         h.update(key.encode())
         h.update(assets[key].read_bytes())
     return h.hexdigest()
+
+
+def hashed_document(spec: Shot) -> dict:
+    """What the shot hash covers: the validated shot, less `[export.vtk]` while it holds its defaults,
+    so the shots and caches from before the vtk stage keep their hashes (set a key there and it counts)."""
+    doc = spec.model_dump(mode="json")
+    if spec.export.vtk == type(spec.export.vtk)():
+        del doc["export"]["vtk"]
+    return doc
 
 
 # ---------------------------------------------------------------- error formatting

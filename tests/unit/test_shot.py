@@ -81,3 +81,25 @@ def test_hash_tracks_content(tmp_path):
 def test_every_material_has_sources():
     for name, preset in material_presets().items():
         assert preset["sources"], name
+
+
+def test_export_vtk_at_its_defaults_leaves_the_hash_as_before_the_stage(tmp_path):
+    """The hash covers the shot less a default [export.vtk] (caches from before the vtk stage keep
+    theirs); a key set there counts like any other."""
+    import hashlib
+    import json
+
+    from pipeline.shot.load import hashed_document
+
+    a = tmp_path / "a.toml"
+    src = (ROOT / "shots" / "wax_slope.toml").read_text()
+    a.write_text(src)
+    shot = load_shot(a)
+    before = shot.spec.model_dump(mode="json")
+    del before["export"]["vtk"]  # the document as the shot schema had it before [export.vtk]
+    assert hashed_document(shot.spec) == before
+    assert hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest() == shot.hash  # no assets
+    a.write_text(src + "\n[export.vtk]\nboundary = true\n")  # the default, spelled out
+    assert load_shot(a).hash == shot.hash
+    a.write_text(src + '\n[export.vtk]\ncompression = "lz4"\n')
+    assert load_shot(a).hash != shot.hash
