@@ -130,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_batch_parser(sub, _stages, _override)
 
+    _add_compare_parsers(sub)
+
     i = sub.add_parser("info", help="describe a cache folder")
     i.add_argument("cache", type=Path, metavar="CACHE_DIR")
     i.add_argument("--json", action="store_true")
@@ -176,6 +178,58 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+THRESHOLD_FLAGS = {  # flag -> [render.regression] key (pipeline/shot/render.py RegressionSpec)
+    "--flip-warn": "flip_warn",
+    "--flip-fail": "flip_fail",
+    "--pixel-threshold": "pixel_threshold",
+    "--over-warn": "over_warn",
+    "--over-fail": "over_fail",
+    "--max-fail": "max_fail",
+}
+
+
+def _add_compare_parsers(sub) -> None:
+    c = sub.add_parser(
+        "compare",
+        help="compare a run's frames with approved ones (FLIP, RMSE, PSNR, ...): HTML, JSON and JUnit report",
+        description="tallow compare NEW REFERENCE, or tallow compare SHOT --against DIR (renders what is missing "
+        "first). Exit status: 0 every frame passes (warnings allowed), 1 some frame fails, 2 bad input.",
+    )
+    c.add_argument(
+        "new",
+        type=Path,
+        metavar="NEW|SHOT",
+        help="the new run (render, run or batch folder), or a shot file with --against",
+    )
+    c.add_argument("reference", type=Path, nargs="?", metavar="REFERENCE", help="the approved frames")
+    c.add_argument(
+        "--against", type=Path, metavar="DIR", help="SHOT form: the approved frames to compare the shot's run with"
+    )
+    c.add_argument("--out", type=Path, help="SHOT form: the run folder (default out/<shot name>/)")
+    c.add_argument(
+        "--shot", type=Path, help="NEW REFERENCE form: take the thresholds from this shot's [render.regression]"
+    )
+    c.add_argument(
+        "--report", type=Path, help="report folder (default out/compare/<name>/); never inside the reference"
+    )
+    c.add_argument("--frames", type=_frames, metavar="A:B", help="compare only these frames")
+    c.add_argument("--jobs", type=int, help="worker processes (default: the CPU count)")
+    c.add_argument("--json", action="store_true", help="print the report's JSON on stdout")
+    for flag, key in THRESHOLD_FLAGS.items():
+        c.add_argument(flag, type=float, dest=key, metavar="X", help=f"override [render.regression] {key}")
+    _add_set(c)
+
+    a = sub.add_parser(
+        "approve",
+        help="promote a run's frames to a reference folder, with a record (never overwrites silently)",
+    )
+    a.add_argument(
+        "run", type=Path, metavar="RUN", help="the run (render, run or batch folder) whose frames to approve"
+    )
+    a.add_argument("--into", type=Path, required=True, metavar="DIR", help="the reference folder")
+    a.add_argument("--replace", action="store_true", help="replace approved frames whose content differs")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; its exit status (see the module docstring; 1 when stdout closed early)."""
     runtime.quiet_taichi_import()  # Taichi's banner to stderr, whichever module imports taichi first
@@ -205,6 +259,8 @@ def _dispatch(argv: list[str] | None) -> int:
             "validate": cmd_validate,
             "bench": cmd_bench,
             "batch": cmd_batch,
+            "compare": cmd_compare,
+            "approve": cmd_approve,
         }[args.command](args)
     except (ShotError, BadInput, CacheError) as exc:
         print(f"tallow: error: {exc}", file=sys.stderr)
@@ -372,6 +428,132 @@ def cmd_batch(args) -> int:
     from .batch.cli import run_cli
 
     return run_cli(args)
+
+
+def _command_line() -> str:
+    return " ".join(["tallow", *sys.argv[1:]])
+
+
+def cmd_compare(args) -> int:
+    """Frames against approved frames; the report (HTML, JSON, JUnit) under --report."""
+    from pipeline.shot.render import RegressionSpec
+    from render.compare.core import compare_folders
+    from render.compare.metrics import Thresholds
+    from render.compare.report import summary_lines, write_report
+
+    if (args.against is None) == (args.reference is None):
+        raise BadInput("compare: expected NEW REFERENCE, or SHOT --against DIR")
+    if args.jobs is not None and args.jobs < 1:
+        raise BadInput(f"--jobs: expected a whole number of processes >= 1, got {args.jobs}")
+    shot = None
+    if args.against is not None:
+        shot = load_shot(args.new, args.set)
+        new_root = _render_missing(shot, args)
+        reference, name = args.against, shot.run_name
+    else:
+        if args.set:
+            raise BadInput("compare: --set and --profile change a shot: use them with SHOT --against DIR")
+        if args.out:
+            raise BadInput("compare: --out names the run folder of SHOT --against DIR")
+        shot = load_shot(args.shot) if args.shot else None
+        new_root, reference = args.new, args.reference
+        base = Path(os.path.abspath(new_root))
+        name = (base.parent if base.name == "render" else base).name
+    given = {key: getattr(args, key) for key in THRESHOLD_FLAGS.values() if getattr(args, key) is not None}
+    base_spec = shot.spec.render.regression if shot else RegressionSpec()
+    try:
+        spec = RegressionSpec.model_validate({**base_spec.model_dump(), **given})
+    except ValueError as exc:
+        flags = {v: k for k, v in THRESHOLD_FLAGS.items()}
+        problems = "; ".join(
+            f"{flags.get(str(e['loc'][0]) if e['loc'] else '', 'thresholds')}: {e['msg']}"
+            for e in getattr(exc, "errors", lambda: [])()
+        )
+        raise BadInput(f"compare thresholds: {problems or exc}") from None
+    report_dir = args.report or Path("out") / "compare" / name
+    _clear_old_report(report_dir)
+    result = compare_folders(
+        new_root, reference, report_dir, Thresholds.from_spec(spec), frames=args.frames, jobs=args.jobs
+    )
+    paths = write_report(result, report_dir, _command_line(), __version__)
+    if args.json:
+        print(paths["json"].read_text(), end="")
+    else:
+        print("\n".join(summary_lines(result)))
+    print(
+        f"compare: {result.status}: report {paths['html']} (JSON {paths['json']}, JUnit {paths['junit']}); "
+        f"{sum(len(m.frames) for m in result.members)} frames in {result.seconds:.1f} s",
+        file=sys.stderr,
+    )
+    return result.exit_status
+
+
+def _clear_old_report(report_dir: Path) -> None:
+    """A folder that holds an earlier report loses that report's pictures (nothing else is removed)."""
+    import shutil
+
+    if (report_dir / "report.json").is_file() and (report_dir / "images").is_dir():
+        shutil.rmtree(report_dir / "images")
+
+
+def _render_missing(shot, args) -> Path:
+    """SHOT form: the run folder's render/ with every frame the reference has, rendering (and
+    simulating, when the cache lacks them) the missing ones first. Frames already there are used as
+    they are."""
+    from render.compare.frames import discover
+
+    sets = discover(args.against, "--against")
+    if len(sets) != 1:
+        raise BadInput(
+            f"--against {args.against}: holds {len(sets)} members (a wedge); compare the batch folder "
+            "with NEW REFERENCE instead"
+        )
+    ref = next(iter(sets.values()))
+    wanted = sorted(f for f in ref.frames if args.frames is None or args.frames[0] <= f <= args.frames[1])
+    start, end = shot.spec.shot.frames
+    outside = [f for f in wanted if not start <= f <= end]
+    if outside:
+        raise BadInput(f"--against {args.against}: frame {outside[0]} is outside the shot's frames {start}:{end}")
+    dirs = RunDirs(args.out or Path("out") / shot.run_name)
+    _check_run_folder(dirs, "--out" if args.out else "the run folder")
+    from render.output import frame_path
+
+    missing = [
+        f for f in wanted if any(not frame_path(dirs.render, shot.name, f, ext).is_file() for ext in ref.frames[f])
+    ]
+    if not missing:
+        return dirs.render
+    lo, hi = missing[0], missing[-1]
+    cached = False
+    if (dirs.cache / "manifest.json").is_file():
+        reader = CacheReader(dirs.cache)
+        cached = reader.manifest.shot_hash == shot.hash and set(range(lo, hi + 1)) <= set(reader.scan().valid)
+    stages = ["render"]
+    resume = False
+    if not cached:
+        preflight(shot)
+        _check_cache_version(dirs, shot.hash, False, False)
+        resume = (dirs.cache / "manifest.json").is_file()
+        stages = ["simulate", "render"]
+    options = RunOptions(frames=(lo, hi), resume=resume, arch=shot.spec.shot.arch, progress=_progress_printer())
+    setup_run_log(dirs, shot.name)
+    log.info("compare: rendering frames %d-%d of %s (stages %s) before comparing", lo, hi, shot.name, ",".join(stages))
+    try:
+        run_stages(shot, dirs, stages, options)
+    finally:
+        options.progress.close()
+    return dirs.render
+
+
+def cmd_approve(args) -> int:
+    from render.compare.approve import approve
+
+    entry = approve(args.run, args.into, replace=args.replace, command=_command_line(), version=__version__)
+    print(
+        f"approved {len(entry['written'])} file(s) into {args.into} ({len(entry['replaced'])} replaced); "
+        f"record {args.into / 'approved.json'}"
+    )
+    return EXIT_OK
 
 
 SHOT_BENCHES = ("solver", "thread", "control", "walls", "shots")  # the benchmarks that take --set

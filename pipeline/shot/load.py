@@ -406,7 +406,9 @@ def _check_map_colliders(path: Path, spec: Shot, problems: list[ShotProblem]) ->
 
 
 def _hash(spec: Shot, assets: dict[str, Path]) -> str:
-    h = hashlib.sha256(json.dumps(spec.model_dump(mode="json"), sort_keys=True).encode())
+    document = spec.model_dump(mode="json")
+    document["render"].pop("regression", None)  # compare's thresholds change no picture or cache
+    h = hashlib.sha256(json.dumps(document, sort_keys=True).encode())
     for key in sorted(assets):
         h.update(key.encode())
         h.update(assets[key].read_bytes())

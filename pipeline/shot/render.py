@@ -194,6 +194,31 @@ class OutputSpec(_Spec):
     contact_sheet_max_frames: Annotated[int, Field(ge=1, le=1000)] = 24
 
 
+class RegressionSpec(_Spec):
+    """`tallow compare`'s thresholds against approved frames (docs/compare.md). Differences are on
+    display values in [0, 1]: the beauty sRGB-encoded (a PNG's levels / 255, an EXR's RGB clamped and
+    encoded), alpha as it is, every other EXR AOV divided by the reference frame's range of it.
+    A frame warns when a measure exceeds its warn value and fails when it exceeds its fail value;
+    an identical frame (every difference zero) always passes. Not part of the shot hash: thresholds
+    change no picture."""
+
+    flip_warn: NonNegative = 0.001  # mean FLIP (NVIDIA's perceptual difference, 0 = identical) of the beauty
+    flip_fail: NonNegative = 0.01
+    # a pixel "differs" when its largest channel difference exceeds this (0.02 = 5 levels of 8 bits)
+    pixel_threshold: Annotated[float, Field(ge=0, le=1)] = 0.02
+    over_warn: Annotated[float, Field(ge=0, le=1)] = 0.0  # share of pixels that differ, per AOV
+    over_fail: Annotated[float, Field(ge=0, le=1)] = 0.001
+    max_fail: Annotated[float, Field(ge=0, le=1)] | None = None  # largest pixel difference, per AOV; None: not checked
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RegressionSpec:
+        if self.flip_warn > self.flip_fail:
+            raise ValueError("flip_warn at most flip_fail")
+        if self.over_warn > self.over_fail:
+            raise ValueError("over_warn at most over_fail")
+        return self
+
+
 class RenderSpec(_Spec):
     enabled: bool = True
     resolution: tuple[Annotated[int, Field(ge=16, le=8192)], Annotated[int, Field(ge=16, le=8192)]] = (1280, 720)
@@ -212,6 +237,7 @@ class RenderSpec(_Spec):
     controls: ControlsSpec = ControlsSpec()
     antialias: AntialiasSpec = AntialiasSpec()
     output: OutputSpec = OutputSpec()
+    regression: RegressionSpec = RegressionSpec()
 
     @model_validator(mode="after")
     def _unique_light_names(self) -> RenderSpec:
