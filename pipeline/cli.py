@@ -248,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for records and reports
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     try:
         return {
@@ -430,8 +431,10 @@ def cmd_batch(args) -> int:
     return run_cli(args)
 
 
-def _command_line() -> str:
-    return " ".join(["tallow", *sys.argv[1:]])
+def _command_line(args) -> str:
+    import shlex
+
+    return shlex.join(["tallow", *map(str, args.argv)])
 
 
 def cmd_compare(args) -> int:
@@ -475,7 +478,7 @@ def cmd_compare(args) -> int:
     result = compare_folders(
         new_root, reference, report_dir, Thresholds.from_spec(spec), frames=args.frames, jobs=args.jobs
     )
-    paths = write_report(result, report_dir, _command_line(), __version__)
+    paths = write_report(result, report_dir, _command_line(args), __version__)
     if args.json:
         print(paths["json"].read_text(), end="")
     else:
@@ -548,7 +551,7 @@ def _render_missing(shot, args) -> Path:
 def cmd_approve(args) -> int:
     from render.compare.approve import approve
 
-    entry = approve(args.run, args.into, replace=args.replace, command=_command_line(), version=__version__)
+    entry = approve(args.run, args.into, replace=args.replace, command=_command_line(args), version=__version__)
     print(
         f"approved {len(entry['written'])} file(s) into {args.into} ({len(entry['replaced'])} replaced); "
         f"record {args.into / 'approved.json'}"

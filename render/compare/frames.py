@@ -56,6 +56,10 @@ class FrameSet:
         return self.folder.parent if self.folder.name == "render" else None
 
     def shot_hash(self) -> str | None:
+        """From the run's cache manifest, or for approved frames from their record."""
+        recorded = _record(self.folder)
+        if recorded is not None:
+            return recorded.get("shot_hash")
         run = self.run_folder()
         manifest = run / "cache" / "manifest.json" if run else None
         if manifest is None or not manifest.is_file():
@@ -87,7 +91,7 @@ def discover(root: Path, what: str) -> dict[str, FrameSet]:
         folder = Path(dirpath)
         for name in sorted(filenames):
             m = FRAME_FILE.match(name)
-            if not m:
+            if not m or m["shot"].endswith(".wedge"):  # `tallow batch`'s wedge sheet, <shot>.wedge.<frame>.png
                 continue
             key = _member_key(root, folder)
             fs = sets.setdefault(key, FrameSet(key, folder))
@@ -193,15 +197,21 @@ def check_pair(new: FrameSet, ref: FrameSet) -> list[str]:
     return problems
 
 
-def _record_shot(folder: Path) -> str | None:
+def _record(folder: Path) -> dict | None:
+    """The last approval in `folder`'s record, or None."""
     path = folder / RECORD
     if not path.is_file():
         return None
     try:
-        approvals = json.loads(path.read_text())["approvals"]
-        return str(approvals[-1]["shot"])
+        last = json.loads(path.read_text())["approvals"][-1]
+        return last if isinstance(last, dict) else None
     except (OSError, ValueError, KeyError, TypeError, IndexError):
         return None
+
+
+def _record_shot(folder: Path) -> str | None:
+    last = _record(folder)
+    return str(last["shot"]) if last and isinstance(last.get("shot"), str) else None
 
 
 # ---------------------------------------------------------------- pixels
