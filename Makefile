@@ -11,7 +11,9 @@ BPY_VERSION  := 4.5.18
 BLENDER_STAMP := $(BLENDER_VENV)/.installed
 # the X11/GL client libraries the bpy wheel links against (it bundles the rest), even headless
 BPY_APT_PACKAGES := libx11-6 libxext6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libxt6 libsm6 libice6 libgl1
-APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb $(BPY_APT_PACKAGES)
+# headless Chromium (and a font for its text): the suite opens `tallow compare`'s HTML report in it
+BROWSER_APT_PACKAGES := chromium fonts-liberation
+APT_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 python3-openvdb $(BPY_APT_PACKAGES) $(BROWSER_APT_PACKAGES)
 
 .PHONY: help setup system venv blender demo test test-fast lint format bench sheets clean
 
@@ -28,7 +30,8 @@ help:
 
 setup: system venv
 
-# Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export, bpy's X11/GL libraries.
+# Debian system packages: Mesa EGL/OSMesa for headless GL, python3-openvdb for VDB export, bpy's X11/GL libraries,
+# Chromium for the compare report's browser test.
 system:
 	@if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
 	  missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \

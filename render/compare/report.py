@@ -161,10 +161,10 @@ td.l,th.l{text-align:left} td.warn{color:#a86b00} td.fail{color:#b00}
 tr.fail td{background:#fde8e8} tr.warn td{background:#fdf3e0}
 .frame{margin:1em 0;padding:.5em;border-left:4px solid #ccc;background:#fff}
 .frame.fail{border-color:#dc2828}.frame.warn{border-color:#eba014}
-.pics{display:flex;gap:8px;flex-wrap:wrap} figure{margin:0} figcaption{font-size:11px;color:#555}
-.pics img{width:320px;height:auto;image-rendering:pixelated;border:1px solid #ccc}
+.pics{display:grid;grid-template-columns:repeat(4,minmax(0,1fr));gap:8px;max-width:1400px} figure{margin:0} figcaption{font-size:11px;color:#555}
+.pics img{width:100%;height:auto;image-rendering:pixelated;border:1px solid #ccc}
 td small{color:#777}
-img.sheet{max-width:100%;border:1px solid #ccc}
+img.sheet{max-width:100%;border:1px solid #ccc} .wide{overflow-x:auto}
 """
 
 SCRIPT = """
@@ -190,7 +190,7 @@ def page(result: Comparison, command: str, version: str) -> str:
         f"<h1>tallow compare <span class='badge {result.status}'>{result.status.upper()}</span></h1>",
         f"<p class='meta'>{e(command)}<br>tallow {e(version)}, {time.strftime('%Y-%m-%d %H:%M:%S')}, "
         f"{result.seconds:.1f} s on {result.jobs} process(es)</p>",
-        f"<p>{counts[PASS]} frames pass, {counts[WARN]} warn, {counts[FAIL]} fail. Thresholds: mean FLIP warn &gt; "
+        f"<p>Frames: {counts[PASS]} pass, {counts[WARN]} warn, {counts[FAIL]} fail. Thresholds: mean FLIP warn &gt; "
         f"{t.flip_warn:g}, fail &gt; {t.flip_fail:g}; a pixel differs beyond {t.pixel_threshold:g} (display values "
         f"0..1); share of such pixels warn &gt; {100 * t.over_warn:g} %, fail &gt; {100 * t.over_fail:g} %"
         + (f"; largest difference fail &gt; {t.max_fail:g}" if t.max_fail is not None else "")
@@ -229,7 +229,7 @@ def _member_section(m: MemberResult) -> str:
     if m.sheet:
         out.append(f"<p><img class='sheet' src='{e(m.sheet)}' alt='contact sheet of {e(m.label)}'></p>")
     head = "".join(f"<th>{e(a)}<br><small>RMSE · PSNR dB · max · over %</small></th>" for a in aovs)
-    out.append(f"<table><tr><th>frame</th><th>status</th><th>FLIP</th>{head}</tr>")
+    out.append(f"<div class='wide'><table><tr><th>frame</th><th>status</th><th>FLIP</th>{head}</tr>")
     for f in m.frames:
         cells = ""
         for a in aovs:
@@ -242,7 +242,7 @@ def _member_section(m: MemberResult) -> str:
             )
         link = f"<a href='#f-{e(_slug(m.label))}-{f.frame}'>{f.frame}</a>" if f.images else str(f.frame)
         out.append(f"<tr class='{f.status}'><td>{link}</td><td>{f.status}</td><td>{_fmt(f.flip, 5)}</td>{cells}</tr>")
-    out.append("</table>")
+    out.append("</table></div>")
     for f in m.frames:
         if not f.images:
             continue
