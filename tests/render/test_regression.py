@@ -33,3 +33,15 @@ def test_bands_catch_a_shift_and_tolerate_noise():
     few[:2, :10] = 255 - few[:2, :10]  # 20 pixels: inside the outlier budget, but warned
     assert not compare(few, ref).failed and compare(few, ref).warning
     assert compare(np.roll(ref, 1, axis=1), ref).failed
+    assert compare(ref, ref).flip == 0.0 and compare(np.roll(ref, 1, axis=1), ref).flip > 0.1
+
+
+def test_a_failure_leaves_the_flip_heat_map(tmp_path, monkeypatch):
+    import imagecompare
+
+    monkeypatch.setattr(imagecompare, "FAILURES", tmp_path)
+    ref = np.zeros((40, 60, 3), np.uint8)
+    image = ref.copy()
+    image[10:20, 10:30] = 200
+    folder = write_failure("square", image, ref)
+    assert sorted(p.name for p in folder.iterdir()) == ["diff.png", "flip.png", "image.png", "reference.png"]
