@@ -10,6 +10,8 @@ or fails writes its pictures (reference, new, difference, FLIP heat map) into th
 
 from __future__ import annotations
 
+import filecmp
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -23,6 +25,7 @@ from .frames import BadFrames, FrameSet, check_pair, discover, load_aovs, pair
 from .metrics import FAIL, PASS, WARN, Plain, Thresholds, flip, flip_status, plain, worst
 
 THUMB_WIDTH = 160
+ZERO = Plain(rmse=0.0, psnr=math.inf, max=0.0, mean=0.0, over=0.0)
 # the difference picture's colour ramp (black, purple, orange, white) over 0 .. the frame's largest difference
 RAMP = np.array([[0, 0, 0], [80, 20, 120], [230, 90, 30], [255, 255, 255]], dtype=np.float32)
 
@@ -145,16 +148,17 @@ def compare_frame(
 ) -> FrameResult:
     """One frame: every AOV's plain measures, FLIP of the beauty, the frame's status and reasons;
     pictures into `report_dir/image_prefix.*.png` when it warns or fails."""
-    new, ref = load_aovs(new_paths), load_aovs(ref_paths)
+    # files identical byte for byte: one decode (for the contact sheet), every measure zero
+    same_files = all(filecmp.cmp(new_paths[ext], ref_paths[ext], shallow=False) for ext in ref_paths)
+    new = load_aovs(new_paths)
+    ref = new if same_files else load_aovs(ref_paths)
     measures, statuses, reasons = {}, {}, []
-    beauty_new = beauty_ref = None
     for aov in sorted(ref):
         a, b = new[aov], ref[aov]
-        da, db = display(aov, a), display(aov, b)
-        if aov in ("png", "exr.RGB") and beauty_new is None:
-            beauty_new, beauty_ref = da[..., :3], db[..., :3]
-        scale = _aov_scale(aov, b)
-        m = plain(da, db, thresholds.pixel_threshold, scale)
+        if a is b or np.array_equal(a, b):
+            m = ZERO
+        else:
+            m = plain(display(aov, a), display(aov, b), thresholds.pixel_threshold, _aov_scale(aov, b))
         measures[aov], statuses[aov] = m, m.status(thresholds)
         if statuses[aov] != PASS:
             reasons.append(
@@ -162,6 +166,9 @@ def compare_frame(
                 f"(warn {100 * thresholds.over_warn:g} %, fail {100 * thresholds.over_fail:g} %), largest {m.max:.3f}"
                 + (f" (fail above {thresholds.max_fail:g})" if thresholds.max_fail is not None else "")
             )
+    beauty = "png" if "png" in ref else "exr.RGB"  # FLIP and the pictures: the PNG's beauty, else the EXR's
+    beauty_new = display(beauty, new[beauty])[..., :3]
+    beauty_ref = beauty_new if ref is new else display(beauty, ref[beauty])[..., :3]
     mean_flip, heat = flip(beauty_ref, beauty_new)
     fs = flip_status(mean_flip, thresholds)
     if fs != PASS:
@@ -175,7 +182,9 @@ def compare_frame(
     from PIL import Image
 
     result.thumb = np.asarray(
-        Image.fromarray(new8).resize((THUMB_WIDTH, max(1, round(h * THUMB_WIDTH / w))), Image.LANCZOS)
+        Image.fromarray(new8).resize(
+            (THUMB_WIDTH, max(1, round(h * THUMB_WIDTH / w))), Image.BILINEAR, reducing_gap=3.0
+        )
     )
     if status != PASS and report_dir is not None:
         pictures = {"reference": _rgb8(beauty_ref), "new": new8, "difference": heat_map(beauty_new, beauty_ref)}

@@ -92,22 +92,66 @@ def plain(a: np.ndarray, b: np.ndarray, pixel_threshold: float, scale: float = 1
     )
 
 
-def flip(reference: np.ndarray, test: np.ndarray) -> tuple[float, np.ndarray | None]:
-    """Mean FLIP of two sRGB-encoded float RGB images in [0, 1], and the error map with the magma
-    colour map (H, W, 3 in [0, 1]); identical images: (0.0, None) without running FLIP."""
-    if np.array_equal(reference, test):
-        return 0.0, None
+# FLIP's filters reach FLIP_REACH pixels at its default 67 pixels per degree (the colour pipeline's
+# widest CSF Gaussian: 3 sqrt(0.04 / 2 pi^2) 67 = 9.1, rounded up to 10; the edge and point
+# detectors': 3 x 0.5 x 0.082 x 67 = 8.2). A pixel farther than that from every pixel that differs
+# has zero error, and a crop FLIP_MARGIN >= 2 x FLIP_REACH around the pixels that differ gives
+# every other pixel the value it has in the whole image (tests/compare/test_thresholds.py checks).
+FLIP_REACH = 10
+FLIP_MARGIN = 32
+# matplotlib's magma at 0, 1/16, ..., 1 (the colour map FLIP's own tools show its error map in)
+MAGMA = np.array(
+    [
+        (0.0015, 0.0005, 0.0139), (0.0396, 0.0311, 0.1335), (0.1131, 0.0655, 0.2768), (0.2117, 0.062, 0.4186),
+        (0.3167, 0.0717, 0.4854), (0.4147, 0.1104, 0.5047), (0.5128, 0.1482, 0.5076), (0.6136, 0.1818, 0.4985),
+        (0.7164, 0.215, 0.4753), (0.8169, 0.2559, 0.4365), (0.9043, 0.3196, 0.3881), (0.9609, 0.4183, 0.3596),
+        (0.9867, 0.5356, 0.3822), (0.9961, 0.6537, 0.4462), (0.9969, 0.7696, 0.5349), (0.9924, 0.8843, 0.6401),
+        (0.9871, 0.9914, 0.7495),
+    ],
+    dtype=np.float32,
+)  # fmt: skip
+
+
+def magma(values: np.ndarray) -> np.ndarray:
+    """Values in [0, 1] -> RGB in [0, 1] through MAGMA (linear between its stops)."""
+    x = np.clip(values, 0, 1) * (len(MAGMA) - 1)
+    k = np.minimum(x.astype(np.int32), len(MAGMA) - 2)
+    w = (x - k)[..., None]
+    return MAGMA[k] * (1 - w) + MAGMA[k + 1] * w
+
+
+def flip_error(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
+    """FLIP's per-pixel error map (H, W) of two sRGB-encoded float RGB images in [0, 1], whole."""
     import flip_evaluator
 
-    heat, mean, _ = flip_evaluator.evaluate(
+    error, _, _ = flip_evaluator.evaluate(
         np.ascontiguousarray(reference, dtype=np.float32),
         np.ascontiguousarray(test, dtype=np.float32),
         "LDR",
         inputsRGB=True,
-        applyMagma=True,
-        computeMeanError=True,
+        applyMagma=False,
+        computeMeanError=False,
     )
-    return float(mean), heat
+    return error.reshape(error.shape[:2])
+
+
+def flip(reference: np.ndarray, test: np.ndarray, crop: bool = True) -> tuple[float, np.ndarray | None]:
+    """Mean FLIP of two sRGB-encoded float RGB images in [0, 1], and the error map through magma
+    (H, W, 3 in [0, 1]); identical images: (0.0, None) without running FLIP. FLIP runs on the
+    pixels that differ and FLIP_MARGIN around them (`crop`), which gives the whole image's map."""
+    differs = np.any(reference != test, axis=-1)
+    if not differs.any():
+        return 0.0, None
+    h, w = differs.shape
+    error = np.zeros((h, w), np.float32)
+    if crop:
+        rows, cols = np.flatnonzero(differs.any(axis=1)), np.flatnonzero(differs.any(axis=0))
+        y0, y1 = max(0, rows[0] - FLIP_MARGIN), min(h, rows[-1] + 1 + FLIP_MARGIN)
+        x0, x1 = max(0, cols[0] - FLIP_MARGIN), min(w, cols[-1] + 1 + FLIP_MARGIN)
+    else:
+        y0, y1, x0, x1 = 0, h, 0, w
+    error[y0:y1, x0:x1] = flip_error(reference[y0:y1, x0:x1], test[y0:y1, x0:x1])
+    return float(error.mean(dtype=np.float64)), magma(error)
 
 
 def flip_status(value: float, t: Thresholds) -> str:

@@ -44,3 +44,16 @@ def test_measures_on_known_arrays():
     assert flip(gray, gray) == (0.0, None)
     value, heat = flip(gray, np.clip(gray + 0.3, 0, 1))
     assert 0 < value <= 1 and heat.shape == (64, 64, 3)
+
+
+def test_flip_on_the_crop_equals_flip_on_the_whole_frame():
+    """FLIP runs on the pixels that differ and a margin around them: the same map as the whole frame's."""
+    rng = np.random.default_rng(3)
+    ref = np.clip(rng.normal(0.5, 0.2, (180, 260, 3)), 0, 1).astype(np.float32)
+    new = ref.copy()
+    new[70:90, 100:130] = np.clip(new[70:90, 100:130] + 0.25, 0, 1)  # a patch away from the edges
+    new[0:5, 250:260] = 0.0  # and one in a corner
+    cropped, heat_crop = flip(ref, new)
+    whole, heat_whole = flip(ref, new, crop=False)
+    assert cropped > 0 and math.isclose(cropped, whole, rel_tol=1e-6)
+    assert np.array_equal(heat_crop, heat_whole)
