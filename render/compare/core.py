@@ -22,7 +22,7 @@ import numpy as np
 from pipeline.errors import BadInput
 
 from .frames import BadFrames, FrameSet, check_pair, discover, load_aovs, pair
-from .metrics import FAIL, PASS, WARN, Plain, Thresholds, flip, flip_status, plain, worst
+from .metrics import FAIL, PASS, WARN, Plain, Thresholds, changed_box, flip, flip_status, plain, worst
 
 THUMB_WIDTH = 160
 ZERO = Plain(rmse=0.0, psnr=math.inf, max=0.0, mean=0.0, over=0.0)
@@ -117,14 +117,17 @@ def _aov_scale(aov: str, reference: np.ndarray) -> float:
 
 def heat_map(new: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """The per-pixel largest channel difference as a heat map, scaled to the frame's largest
-    difference (so one level shows), uint8 RGB."""
-    d = np.abs(new.astype(np.float32) - ref.astype(np.float32)).max(axis=2)
-    top = float(d.max())
-    t = d / top if top > 0 else d
-    x = t * (len(RAMP) - 1)
+    difference (so one level shows), uint8 RGB (black where nothing differs)."""
+    out = np.zeros(new.shape[:2] + (3,), np.uint8)
+    box = changed_box(new, ref)
+    if box is None:
+        return out
+    d = np.abs(new[box].astype(np.float32) - ref[box].astype(np.float32)).max(axis=2)
+    x = d / float(d.max()) * (len(RAMP) - 1)
     k = np.minimum(x.astype(int), len(RAMP) - 2)
     w = (x - k)[..., None]
-    return np.round(RAMP[k] * (1 - w) + RAMP[k + 1] * w).astype(np.uint8)
+    out[box] = np.round(RAMP[k] * (1 - w) + RAMP[k + 1] * w).astype(np.uint8)
+    return out
 
 
 def _rgb8(image: np.ndarray) -> np.ndarray:
@@ -158,7 +161,8 @@ def compare_frame(
         if a is b or np.array_equal(a, b):
             m = ZERO
         else:
-            m = plain(display(aov, a), display(aov, b), thresholds.pixel_threshold, _aov_scale(aov, b))
+            convert = (lambda x, aov=aov: display(aov, x)) if aov in ("png", "exr.RGB") else None
+            m = plain(a, b, thresholds.pixel_threshold, _aov_scale(aov, b), convert)
         measures[aov], statuses[aov] = m, m.status(thresholds)
         if statuses[aov] != PASS:
             reasons.append(

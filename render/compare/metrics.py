@@ -77,18 +77,45 @@ def pixel_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return d.max(axis=2) if d.ndim == 3 else d
 
 
-def plain(a: np.ndarray, b: np.ndarray, pixel_threshold: float, scale: float = 1.0) -> Plain:
-    """The plain measures of `a` against `b`, both divided by `scale` (255 for 8-bit levels)."""
-    full = (a.astype(np.float32) - b.astype(np.float32)) / np.float32(scale)
+def changed_box(a: np.ndarray, b: np.ndarray, margin: int = 0) -> tuple[slice, slice] | None:
+    """The rows and columns that hold every pixel where `a` and `b` differ, `margin` more each way
+    (inside the image); None when they are equal."""
+    differs = a != b
+    if differs.ndim == 3:
+        differs = differs.any(axis=2)
+    rows = np.flatnonzero(differs.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(differs.any(axis=0))
+    h, w = differs.shape
+    return (
+        slice(max(0, rows[0] - margin), min(h, rows[-1] + 1 + margin)),
+        slice(max(0, cols[0] - margin), min(w, cols[-1] + 1 + margin)),
+    )
+
+
+def plain(a: np.ndarray, b: np.ndarray, pixel_threshold: float, scale: float = 1.0, convert=None) -> Plain:
+    """The plain measures of `a` against `b`, both divided by `scale` (255 for 8-bit levels) after
+    `convert` (e.g. the sRGB encoding). Computed on the box around the pixels that differ (the
+    others add zero), divided by the whole image's pixel count."""
+    box = changed_box(a, b)
+    if box is None:
+        return Plain(rmse=0.0, psnr=math.inf, max=0.0, mean=0.0, over=0.0)
+    ca, cb = a[box], b[box]
+    if convert is not None:
+        ca, cb = convert(ca), convert(cb)
+    full = (ca.astype(np.float32) - cb.astype(np.float32)) / np.float32(scale)
     d = np.abs(full)
     per_pixel = d.max(axis=2) if d.ndim == 3 else d
-    mse = float(np.mean(np.square(full, dtype=np.float64)))
+    pixels = a.shape[0] * a.shape[1]
+    values = pixels * (a.shape[2] if a.ndim == 3 else 1)
+    mse = float(np.sum(np.square(full, dtype=np.float64)) / values)
     return Plain(
         rmse=math.sqrt(mse),
         psnr=math.inf if mse == 0 else 10 * math.log10(1.0 / mse),
         max=float(per_pixel.max()),
-        mean=float(per_pixel.mean()),
-        over=float((per_pixel > pixel_threshold).mean()),
+        mean=float(per_pixel.sum(dtype=np.float64) / pixels),
+        over=float(np.count_nonzero(per_pixel > pixel_threshold) / pixels),
     )
 
 
@@ -139,19 +166,17 @@ def flip(reference: np.ndarray, test: np.ndarray, crop: bool = True) -> tuple[fl
     """Mean FLIP of two sRGB-encoded float RGB images in [0, 1], and the error map through magma
     (H, W, 3 in [0, 1]); identical images: (0.0, None) without running FLIP. FLIP runs on the
     pixels that differ and FLIP_MARGIN around them (`crop`), which gives the whole image's map."""
-    differs = np.any(reference != test, axis=-1)
-    if not differs.any():
+    h, w = reference.shape[:2]
+    box = changed_box(reference, test, FLIP_MARGIN)
+    if box is None:
         return 0.0, None
-    h, w = differs.shape
-    error = np.zeros((h, w), np.float32)
-    if crop:
-        rows, cols = np.flatnonzero(differs.any(axis=1)), np.flatnonzero(differs.any(axis=0))
-        y0, y1 = max(0, rows[0] - FLIP_MARGIN), min(h, rows[-1] + 1 + FLIP_MARGIN)
-        x0, x1 = max(0, cols[0] - FLIP_MARGIN), min(w, cols[-1] + 1 + FLIP_MARGIN)
-    else:
-        y0, y1, x0, x1 = 0, h, 0, w
-    error[y0:y1, x0:x1] = flip_error(reference[y0:y1, x0:x1], test[y0:y1, x0:x1])
-    return float(error.mean(dtype=np.float64)), magma(error)
+    if not crop:
+        box = (slice(0, h), slice(0, w))
+    error = flip_error(reference[box], test[box])
+    heat = np.empty((h, w, 3), np.float32)
+    heat[:] = MAGMA[0]
+    heat[box] = magma(error)
+    return float(error.sum(dtype=np.float64) / (h * w)), heat
 
 
 def flip_status(value: float, t: Thresholds) -> str:
