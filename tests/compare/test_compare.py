@@ -54,9 +54,26 @@ def test_identical_rerun_passes_with_zero_difference(shot_file, runs, tmp_path):
     assert tree_digest(runs["reference"]) == before
 
 
-def test_light_intensity_fails_from_the_first_frame(runs, tmp_path):
+def test_against_renders_only_the_missing_frames(shot_file, runs, tmp_path):
+    """SHOT --against with the cache there: the missing frames are rendered from it, nothing simulated."""
+    run = tmp_path / "run"
+    shutil.copytree(runs["base"], run)
+    cache = tree_digest(run / "cache")
+    kept = (run / "render" / "tiny_drop.1002.png").stat().st_mtime_ns
+    for frame in (1004, 1005):
+        for ext in ("png", "exr"):
+            (run / "render" / f"tiny_drop.{frame}.{ext}").unlink()
+    assert tallow("compare", shot_file, "--against", runs["reference"], "--out", run, "--report", tmp_path / "r") == 0
+    assert (run / "render" / "tiny_drop.1005.exr").is_file() and tree_digest(run / "cache") == cache
+    assert (run / "render" / "tiny_drop.1002.png").stat().st_mtime_ns == kept  # before the first missing one
+    assert set(statuses(report(tmp_path / "r")).values()) == {"pass"}
+
+
+def test_light_intensity_fails_from_the_first_frame(runs, tmp_path, capsys):
     """A render parameter affects every frame: every frame fails, from the first."""
-    assert tallow("compare", runs["light"], runs["reference"], "--report", tmp_path / "r", "--jobs", "2") == 1
+    args = ("--report", tmp_path / "r", "--jobs", "2", "--json")
+    assert tallow("compare", runs["light"], runs["reference"], *args) == 1
+    assert json.loads(capsys.readouterr().out) == report(tmp_path / "r")  # --json: stdout is the report alone
     doc = report(tmp_path / "r")
     assert statuses(doc) == {f: "fail" for f in FRAMES}
     member = doc["members"][0]
