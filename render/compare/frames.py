@@ -153,13 +153,15 @@ def check_pair(new: FrameSet, ref: FrameSet) -> list[str]:
         if len(fs.shots) > 1:
             problems.append(f"{fs.folder}: {side} frames of more than one shot: {', '.join(sorted(fs.shots))}")
     if new.shots != ref.shots and len(new.shots) == len(ref.shots) == 1:
+        first = next(iter(new.frames[min(new.frames)].values()))
         problems.append(
-            f"{new.folder}: frames of shot {new.shot!r}, but the reference {ref.folder} holds shot {ref.shot!r}"
+            f"frame {min(new.frames)}{where}: {first} and the other new frames are of shot {new.shot!r}, "
+            f"but the reference {ref.folder} holds shot {ref.shot!r}"
         )
     record = _record_shot(ref.folder)
     if record and record != new.shot and new.shot:
         problems.append(
-            f"{ref.folder / RECORD}: approved frames of shot {record!r}, the new frames are of {new.shot!r}"
+            f"{ref.folder / RECORD}: approves frames of shot {record!r}, the new frames are of shot {new.shot!r}"
         )
     for frame in sorted(ref.frames.keys() - new.frames.keys()):
         names = ", ".join(p.name for p in ref.frames[frame].values())

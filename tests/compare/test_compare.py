@@ -170,7 +170,8 @@ def test_frames_of_another_shot_exit_2(runs, tmp_path, capsys):
     for p in (runs["base"] / "render").glob("tiny_drop.1*"):
         shutil.copy(p, new / p.name.replace("tiny_drop", "candle"))
     err = bad(runs, new, tmp_path, capsys)
-    assert "frames of shot 'candle'" in err and "holds shot 'tiny_drop'" in err
+    assert "frame 1001: " in err and "candle.1001." in err and "are of shot 'candle'" in err
+    assert "holds shot 'tiny_drop'" in err and "approves frames of shot 'tiny_drop'" in err
 
 
 def test_a_damaged_frame_exits_2_naming_it(runs, tmp_path, capsys):
