@@ -463,10 +463,12 @@ def _hash(spec: Shot, assets: dict[str, Path]) -> str:
 
 def hashed_document(spec: Shot) -> dict:
     """What the shot hash covers: the validated shot, less `[export.vtk]` while it holds its defaults,
-    so the shots and caches from before the vtk stage keep their hashes (set a key there and it counts)."""
+    so the shots and caches from before the vtk stage keep their hashes (set a key there and it counts),
+    and less `[render.regression]` (compare's thresholds change no picture and no cache)."""
     doc = spec.model_dump(mode="json")
     if spec.export.vtk == type(spec.export.vtk)():
         del doc["export"]["vtk"]
+    doc["render"].pop("regression", None)
     return doc
 
 
