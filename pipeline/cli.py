@@ -21,7 +21,7 @@ from solver import runtime
 from . import __version__
 from .cache import CacheError, CacheReader
 from .errors import BadInput, RunFailure, StageUnavailable
-from .preflight import preflight
+from .preflight import check_shot, preflight
 from .shot import ShotError, load_shot
 from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunOptions, log, run_stages, setup_run_log
 
@@ -220,17 +220,17 @@ def _dispatch(argv: list[str] | None) -> int:
 def cmd_check(args) -> int:
     status = EXIT_OK
     for path in args.shots:
-        try:
-            shot = load_shot(path, args.set)
-            preflight(shot)  # the set-up rules `run` applies (meshes, seeding, sizes)
-            print(
-                f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
-                f"terms: {', '.join(shot.spec.terms.enabled()) or 'none'})"
-            )
-        except ShotError as exc:
+        # the set-up rules `run` applies (meshes, seeding, sizes), to the shot and each other profile
+        shot, problems = check_shot(path, args.set)
+        if problems:
             status = EXIT_BAD_INPUT
-            for problem in exc.problems:
+            for problem in problems:
                 print(f"bad  {problem}", file=sys.stderr)
+            continue
+        print(
+            f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
+            f"terms: {', '.join(shot.spec.terms.enabled()) or 'none'})"
+        )
     return status
 
 

@@ -10,6 +10,10 @@ What it adds to `load_shot`, which sees the spec only:
 - mesh objects inside the domain, and meshes in the particle, lattice and grid estimates;
 - every object holds at least one particle at its spacing, and not all of them inside colliders
   (solver/layout.py drops object particles within half a spacing of a collider).
+
+`check_shot` is what `tallow check` runs: `load_shot` and `preflight` on the shot as the command
+line chooses it, and again on every other `[profiles.<name>]` of the file, so that a profile
+holding NaN, inf or a string is refused at check time, not when that profile first runs.
 """
 
 from __future__ import annotations
@@ -18,8 +22,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .shot import LoadedShot, ShotError, ShotProblem, budget
+from .shot import LoadedShot, ShotError, ShotProblem, budget, load_shot
 from .shot.load import placement_problems
+from .shot.overrides import Override
+from .shot.profiles import other_profiles
 
 
 @dataclass(frozen=True)
@@ -47,6 +53,39 @@ def preflight(shot: LoadedShot) -> Preflight:
     if problems:
         raise ShotError(problems)
     return Preflight(est, meshes)
+
+
+def check_shot(path: Path, overrides=()) -> tuple[LoadedShot | None, list[ShotProblem]]:
+    """The shot as `overrides` choose it, loaded and preflighted, and every problem found in it and
+    in each of the file's other profiles (each applied, then `--set`, then validated the same way).
+    A problem a profile brings names the profile: its own entries by their `profiles.<name>."key"`,
+    any other with "(with profiles.<name>)" after the key. None for the shot when it is refused."""
+    import tomllib
+
+    shot, problems = None, []
+    try:
+        shot = load_shot(path, overrides)
+        preflight(shot)
+    except ShotError as exc:
+        shot, problems = None, list(exc.problems)
+    try:
+        with Path(path).open("rb") as f:
+            raw = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return shot, problems  # the load above has said what is wrong with the file
+    seen = {(p.key, p.expected, p.got) for p in problems}
+    for name in other_profiles(raw, overrides):
+        choose = Override(("shot", "profile"), name, name, origin="profile")
+        try:
+            preflight(load_shot(path, [*overrides, choose]))
+        except ShotError as exc:
+            for p in exc.problems:
+                if (p.key, p.expected, p.got) in seen:
+                    continue  # the shot's own problem, already reported
+                seen.add((p.key, p.expected, p.got))
+                key = p.key if f"profiles.{name}." in p.key else f"{p.key} (with profiles.{name})"
+                problems.append(ShotProblem(p.file, key, p.expected, p.got))
+    return (shot if not problems else None), problems
 
 
 # ---------------------------------------------------------------- meshes

@@ -27,6 +27,19 @@ from .errors import ShotError, ShotProblem
 from .overrides import Override, OverrideError, apply_overrides, parse_key
 
 
+def other_profiles(raw: dict, overrides: Sequence[Override]) -> list[str]:
+    """The names of the file's `[profiles.<name>]` tables other than the one a load with `overrides`
+    takes (the last `--set shot.profile`, else the file's `shot.profile`): what `tallow check`
+    validates besides it. Empty when `profiles` is not a table of tables (the load refuses that)."""
+    profiles = raw.get("profiles", {})
+    if not isinstance(profiles, dict) or any(not isinstance(v, dict) for v in profiles.values()):
+        return []
+    own = raw["shot"].get("profile") if isinstance(raw.get("shot"), dict) else None
+    asked = next((ov for ov in reversed(overrides) if ov.key == ("shot", "profile")), None)
+    chosen = asked.value if asked is not None else own
+    return sorted(name for name in profiles if name != chosen)
+
+
 def apply_profile(raw: dict, overrides: Sequence[Override], path: Path) -> tuple[dict, tuple[Override, ...]]:
     """The raw document without its `profiles` tables, the chosen profile's changes set; and those
     changes as overrides (for errors to name). The choice is the last `--set shot.profile`, else

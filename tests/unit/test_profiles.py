@@ -113,3 +113,49 @@ def test_run_without_out_writes_to_the_profiles_folder(tmp_path, monkeypatch):
     assert (tmp_path / "out" / "tiny_drop-coarse" / "cache" / "manifest.json").is_file()
     assert not (tmp_path / "out" / "tiny_drop").exists()
     shutil.rmtree(tmp_path / "out")
+
+
+@pytest.mark.parametrize(
+    "entry, key",
+    [
+        ('"objects.0.spacing" = nan', 'objects[0].spacing (profiles.coarse."objects.0.spacing")'),
+        ('"objects.0.spacing" = inf', 'objects[0].spacing (profiles.coarse."objects.0.spacing")'),
+        ('"objects.0.spacing" = "fine"', 'objects[0].spacing (profiles.coarse."objects.0.spacing")'),
+        ('"render.resolution" = [nan, 360]', 'render.resolution[0] (profiles.coarse."render.resolution")'),
+        ('"render.resolution" = "640x360"', 'render.resolution (profiles.coarse."render.resolution")'),
+        ('"objects..spacing" = 0.01', 'profiles.coarse."objects..spacing"'),
+    ],
+)
+def test_check_validates_a_profile_the_command_does_not_choose(tmp_path, capsys, entry, key):
+    """`tallow check` applies every profile of the file and validates each result as it validates
+    the shot: a bad value in [profiles.coarse] exits 2 naming file, profile and key, with no
+    --profile given (before, it passed check and was refused only when that profile ran)."""
+    path = _shot(tmp_path, f'[profiles.coarse]\n{entry}\n\n[profiles.fine]\n"objects.0.spacing" = 0.006\n')
+    load_shot(path)  # the shot as written is good: only the profile is bad
+    before = set(tmp_path.rglob("*"))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"bad  {path}: {key}: " in err, err
+    assert "Traceback" not in err and set(tmp_path.rglob("*")) == before
+    assert main(["check", str(path), "--profile", "fine"]) == 2  # whichever profile is chosen
+    assert main(["check", str(path), "--profile", "coarse"]) == 2
+
+
+def test_check_names_the_profile_behind_a_problem_elsewhere(tmp_path, capsys):
+    """A profile whose value is good but makes the shot break a set-up rule (here, an object too
+    small to hold a particle at the profile's spacing) is named beside the key that breaks."""
+    path = _shot(tmp_path, '[profiles.coarse]\n"objects.0.spacing" = 0.2\n')
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"bad  {path}: objects[0].shape (with profiles.coarse): " in err, err
+
+
+def test_check_passes_good_profiles_and_reports_a_shot_problem_once(tmp_path, capsys):
+    path = _shot(tmp_path)
+    assert main(["check", str(path)]) == 0
+    capsys.readouterr()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(path.read_text().replace("friction = 0.5", "friction = nan"))
+    assert main(["check", str(bad)]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("bad  ")]
+    assert len(lines) == 1 and "terms.ghost.friction" in lines[0], lines  # coarse sets it; fine has it too
