@@ -11,7 +11,10 @@ Each shipped shot's parsed TOML is walked next to the pydantic schema; every key
   its choices, pattern or length;
 - ``unknown_key``: a table gets a key its model does not have;
 - ``remove_required``: a required key is deleted;
-- ``wrong_length``: a fixed-length array (a vector, a frame range) loses or gains an item.
+- ``wrong_length``: a fixed-length array (a vector, a frame range) loses or gains an item;
+- ``profile``: an entry of a `[profiles.<name>]` table (a dotted key and its value) becomes NaN,
+  ±inf or a value of another type, or, for an array, its first item NaN; `tallow check` applies
+  every profile, so the profile need not be the one chosen.
 
 Every one of these must make `tallow check` exit 2 naming the file and the key path.
 """
@@ -35,7 +38,7 @@ from pipeline.shot.model import Shot
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted((ROOT / "shots").glob("*.toml"))
-KINDS = ("nan", "inf", "wrong_type", "out_of_range", "unknown_key", "remove_required", "wrong_length")
+KINDS = ("nan", "inf", "wrong_type", "out_of_range", "unknown_key", "remove_required", "wrong_length", "profile")
 ABSOLUTE_ZERO_C = -273.15
 
 KeyPath = tuple[str | int, ...]
@@ -84,7 +87,7 @@ def related(reported: str, mutated: str) -> bool:
     inside the mutated value."""
     if not reported or reported == "<root>":
         return False
-    if reported == mutated:
+    if reported == mutated or reported.endswith(f"({mutated})"):  # a profile's entry: key (profiles.p."k")
         return True
     return any(mutated.startswith(reported + sep) or reported.startswith(mutated + sep) for sep in ".[")
 
@@ -195,6 +198,7 @@ class Places:
     tables: list[KeyPath] = field(default_factory=list)  # unknown key
     required: list[KeyPath] = field(default_factory=list)  # remove
     fixed_arrays: list[tuple[KeyPath, int]] = field(default_factory=list)  # wrong length: (path, length)
+    profile_entries: list[tuple[KeyPath, tuple]] = field(default_factory=list)  # (("profiles", p, key), bad values)
 
 
 def out_of_range_values(path: KeyPath, leaf: Leaf) -> tuple:
@@ -233,6 +237,12 @@ def out_of_range_values(path: KeyPath, leaf: Leaf) -> tuple:
 def places(raw: dict) -> Places:
     p = Places()
     _walk(raw, raw, (), p)
+    for name, table in raw.get("profiles", {}).items():
+        for key, value in table.items():
+            bad = [math.nan, math.inf, -math.inf, wrong_type_value(value)]
+            if isinstance(value, list) and value:
+                bad.append([math.nan, *value[1:]])
+            p.profile_entries.append((("profiles", name, key), tuple(bad)))
     return p
 
 
@@ -354,6 +364,8 @@ class Mutation:
 
     @property
     def key(self) -> str:
+        if self.kind == "profile":  # how check names a profile's entry: profiles.preview."objects.0.spacing"
+            return f'profiles.{self.path[1]}."{self.path[2]}"'
         return key_str(self.path)
 
     def describe(self) -> str:
@@ -363,7 +375,10 @@ class Mutation:
 def mutate(shot: Path, raw: dict, kind: str, path: KeyPath, choice) -> Mutation:
     """Apply one mutation to a copy of `raw`; `choice` is the value (or its selector) drawn for it."""
     out = copy.deepcopy(raw)
-    if kind in ("nan", "inf", "out_of_range"):
+    if kind == "profile":
+        out[path[0]][path[1]][path[2]] = choice
+        value = choice
+    elif kind in ("nan", "inf", "out_of_range"):
         set_at(out, path, choice)
         value = choice
     elif kind == "wrong_type":
@@ -483,6 +498,9 @@ def all_mutations(shots: list[ShippedShot] | None = None):
         for path, _ in p.fixed_arrays:
             for v in ("shorter", "longer"):
                 yield mutate(s.path, s.raw, "wrong_length", path, v)
+        for path, bad in p.profile_entries:
+            for v in bad:
+                yield mutate(s.path, s.raw, "profile", path, v)
 
 
 UNKNOWN_KEYS = ("bogus", "radius", "temperature", "spacing_m", "Name", "colour")

@@ -4,7 +4,8 @@ The bad shots come from the schema (tests/hostile/shot_mutations.py): each shipp
 walked beside the pydantic model, and one value at one key path (in the file, or a schema field the
 file leaves at its default) becomes NaN, ±inf, a value of the wrong type, a number past a bound the
 schema states or a temperature below 0 K, or a table gets an unknown key, or a required key or an
-item of a fixed-length array goes. For each, `tallow check` (in process) must exit 2, name the
+item of a fixed-length array goes, or an entry of one of its `[profiles.<name>]` tables becomes NaN,
+±inf or a value of another type. For each, `tallow check` (in process) must exit 2, name the
 file and the key path (or the table or array that holds it), and write nothing in its folder.
 
 Deterministic (derandomize=True, no example database) so that CI sees the same shots every run.
@@ -20,7 +21,7 @@ from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from shot_mutations import KINDS, UNKNOWN_KEYS, dump_toml, mutate, related, run_check, shipped
+from shot_mutations import KINDS, UNKNOWN_KEYS, all_mutations, dump_toml, mutate, related, run_check, shipped
 
 from pipeline.cli import main
 from pipeline.shot import load_shot
@@ -33,8 +34,8 @@ TRIED: list = []
 @st.composite
 def bad_shots(draw):
     shot = draw(st.sampled_from(SHOTS))
-    kind = draw(st.sampled_from(KINDS))
     p = shot.places
+    kind = draw(st.sampled_from([k for k in KINDS if k != "profile" or p.profile_entries]))
     if kind == "nan":
         path, choice = draw(st.sampled_from(p.numbers)), math.nan
     elif kind == "inf":
@@ -46,6 +47,9 @@ def bad_shots(draw):
         choice = draw(st.sampled_from(values))
     elif kind == "unknown_key":
         path, choice = draw(st.sampled_from(p.tables)), draw(st.permutations(UNKNOWN_KEYS))
+    elif kind == "profile":
+        path, values = draw(st.sampled_from(p.profile_entries))
+        choice = draw(st.sampled_from(values))
     elif kind == "remove_required":
         path, choice = draw(st.sampled_from(p.required)), None
     else:
@@ -83,6 +87,15 @@ def test_generated_bad_shots_are_refused():
     assert len(TRIED) >= 1000, len(TRIED)
     assert set(kinds) == set(KINDS), kinds
     assert len({m.shot for m in TRIED}) == len(SHOTS)
+
+
+def test_every_bad_profile_entry_is_refused():
+    """Exhaustively, every profile entry of every shipped shot, each bad value (the profile is not
+    the one chosen: check applies them all)."""
+    cases = [m for m in all_mutations() if m.kind == "profile"]
+    assert len(cases) >= 3 * 2 * 4, len(cases)  # candle, lamp, slope: spacing and resolution each
+    for mutation in cases:
+        _refused.hypothesis.inner_test(mutation)
 
 
 def test_unmutated_shots_survive_the_round_trip(tmp_path, monkeypatch, capsys):
