@@ -19,7 +19,8 @@ from pathlib import Path
 from solver import runtime
 
 from . import __version__
-from .cache import CacheError, CacheReader
+from .cache import CacheError, CacheReader, WriteFailed
+from .cache.errors import DISK_ERRNOS
 from .errors import BadInput, RunFailure, StageUnavailable
 from .preflight import check_shot, preflight
 from .shot import ShotError, load_shot
@@ -195,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
 def _dispatch(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    # a run log on a disk that fills up loses its last lines; the command's own message says why it
+    # stopped, without the logging module's traceback for every line it could not write
+    logging.raiseExceptions = False
     try:
         return {
             "check": cmd_check,
@@ -212,7 +216,7 @@ def _dispatch(argv: list[str] | None) -> int:
     except StageUnavailable as exc:
         print(f"tallow: {exc}", file=sys.stderr)
         return EXIT_FAILURE
-    except RunFailure as exc:
+    except (RunFailure, WriteFailed) as exc:  # WriteFailed: a full or read-only disk, one line, no traceback
         print(f"tallow: run failed: {exc}", file=sys.stderr)
         return EXIT_FAILURE
 
@@ -259,19 +263,24 @@ def cmd_run(args) -> int:
         arch=getattr(args, "arch", None) or shot.spec.shot.arch,
         progress=_progress_printer(),
     )
-    logfile = setup_run_log(dirs, shot.name)
-    log.info(
-        "shot %s (%s), hash %s, stages %s, frames %d-%d",
-        shot.name,
-        shot.path,
-        shot.hash[:12],
-        ",".join(stages),
-        *frames,
-    )
     try:
-        results = run_stages(shot, dirs, stages, options)
-    finally:
-        options.progress.close()
+        logfile = setup_run_log(dirs, shot.name)
+        log.info(
+            "shot %s (%s), hash %s, stages %s, frames %d-%d",
+            shot.name,
+            shot.path,
+            shot.hash[:12],
+            ",".join(stages),
+            *frames,
+        )
+        try:
+            results = run_stages(shot, dirs, stages, options)
+        finally:
+            options.progress.close()
+    except OSError as exc:  # a write the stages did not name (the lock, the log, a scratch file)
+        if isinstance(exc, WriteFailed) or exc.errno not in DISK_ERRNOS:
+            raise
+        raise WriteFailed(exc.filename or dirs.root, exc) from None
     print(json.dumps({"shot": shot.name, "out": str(dirs.root), "log": str(logfile), "stages": results}, indent=2))
     return EXIT_OK
 

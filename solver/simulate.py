@@ -17,7 +17,7 @@ import math
 import time
 
 from pipeline import __version__
-from pipeline.cache import CacheReader, CacheWriter, Manifest
+from pipeline.cache import CacheReader, CacheWriter, Manifest, WriteFailed
 from pipeline.errors import RunFailure
 from pipeline.shot import LoadedShot
 
@@ -294,6 +294,18 @@ class Simulation:
 
 
 # ---------------------------------------------------------------- the stage
+def _stopped_writing(writer: CacheWriter, frame: int, exc: WriteFailed) -> str:
+    """The run stopped because frame `frame` could not be written: the manifest records where (status
+    "failed", `stats.stopped`); the message says so, or that the manifest could not be written either."""
+    stopped = {"frame": frame, "last_frame_written": frame - 1}
+    text = f"frame {frame}: {exc}; frames up to {frame - 1} are in the cache"
+    try:
+        writer.finalize("failed", {"error": str(exc), "stopped": stopped})
+    except WriteFailed as again:
+        return f"{text}; the manifest could not be updated either ({again})"
+    return f"{text} and its manifest says where the run stopped; free space, then run again with --resume"
+
+
 def _even_steps(span: float, dt: float) -> int:
     """How many equal steps of at most `dt` cover `span` (so a frame or heat step ends on its time)."""
     return max(1, math.ceil(span / dt - 1e-9))
@@ -368,6 +380,8 @@ def simulate_stage(shot: LoadedShot, dirs, options) -> dict:
     except (SimulationDiverged, TimeStepTooSmall, ParticleLeftDomain, CapacityExceeded, NeighborOverflow) as exc:
         writer.finalize("failed", {"error": str(exc)})
         raise RunFailure(str(exc)) from None
+    except WriteFailed as exc:  # a full or read-only disk: the frames before it stay, --resume goes on
+        raise RunFailure(_stopped_writing(writer, frame, exc)) from None
     wall = time.perf_counter() - t0
     stats = {
         "particles": sim.state.n_dynamic,

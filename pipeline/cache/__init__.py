@@ -9,6 +9,8 @@ from .errors import (
     MissingFrame,
     NonFiniteFrame,
     UnreadableFrame,
+    WriteFailed,
+    free_space,
 )
 from .reader import CacheReader, CacheScan, Frame
 from .schema import (
@@ -43,6 +45,8 @@ __all__ = [
     "PHASES",
     "SCHEMA_VERSION",
     "UnreadableFrame",
+    "WriteFailed",
     "atomic_write_bytes",
     "frame_filename",
+    "free_space",
 ]

@@ -1,6 +1,9 @@
 """Cache errors: a cache that is missing, foreign, malformed or unsafe to read.
 
-Every one is bad input (exit status 2). A frame that cannot be used raises a `FrameError`
+Every one is bad input (exit status 2), except `WriteFailed`: a file the run could not write (a
+full or read-only disk, no permission, a quota), a failure during the run (exit status 1) whose
+one-line message names the file and the free space where it was going. A frame that cannot be
+used raises a `FrameError`
 naming the file, the frame and what was expected:
 
     MissingFrame       no file for a frame the caller needs
@@ -13,7 +16,52 @@ naming the file, the frame and what was expected:
 
 from __future__ import annotations
 
+import errno as _errno
+import os
+import shutil
 from pathlib import Path
+
+# what a write fails with when the disk, not the data, is at fault
+DISK_ERRNOS = frozenset({_errno.ENOSPC, _errno.EROFS, _errno.EACCES, _errno.EPERM, _errno.EDQUOT, _errno.EFBIG})
+
+
+def free_space(path: str | Path) -> str:
+    """`12.3 MB free of 200 MB on /mnt/x` for the file system holding `path` (its nearest existing
+    folder), from `shutil.disk_usage`; `free space unknown (why)` when even that fails."""
+    p = Path(os.path.abspath(path))
+    p = p if p.is_dir() else p.parent
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        usage = shutil.disk_usage(p)
+    except OSError as exc:
+        return f"free space unknown ({exc.strerror or exc})"
+    return f"{_size(usage.free)} free of {_size(usage.total)} on {p}"
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
+    return f"{n} B"
+
+
+class WriteFailed(OSError):
+    """A file that could not be written: `path`, the OSError's `errno` and its reason, the free
+    space there. An OSError still (callers that catch those keep working); exit status 1."""
+
+    def __init__(self, path: str | Path, exc: BaseException):
+        self.path = Path(path)
+        reason = (exc.strerror if isinstance(exc, OSError) else None) or str(exc) or type(exc).__name__
+        code = getattr(exc, "errno", None)
+        name = f" [{_errno.errorcode[code]}]" if isinstance(code, int) and code in _errno.errorcode else ""
+        super().__init__(f"{self.path}: could not write it: {reason}{name}; {free_space(self.path)}")
+        self.errno = code
+        self.filename = str(self.path)
+
+    def __str__(self) -> str:
+        return self.args[0]
 
 
 class CacheError(Exception):

@@ -11,22 +11,32 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CacheError
+from .errors import CacheError, WriteFailed
 from .schema import FRAME_PATTERN, MANIFEST, META_KEY, Manifest, frame_filename
 
 
 @contextmanager
 def atomic_file(path: Path):
-    """A binary file that appears at `path` whole (temp file, fsync, rename) or not at all."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    """A binary file that appears at `path` whole (temp file, fsync, rename) or not at all.
+
+    An OSError on the way (a full or read-only disk, no permission, a quota) leaves no temp file
+    and the old file, if any, as it was, and is raised as `WriteFailed` naming `path` and the free
+    space there."""
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise WriteFailed(path, exc) from None
     try:
         with os.fdopen(fd, "wb") as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, WriteFailed):
+            raise WriteFailed(path, exc) from None
         raise
 
 
