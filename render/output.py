@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from pipeline.cache import atomic_write_bytes
+from pipeline.cache import WriteFailed, atomic_write_bytes
 
 
 def frame_path(folder: Path, shot: str, frame: int, ext: str) -> Path:
@@ -53,9 +53,13 @@ def write_exr(path: Path, aovs: dict[str, np.ndarray]) -> Path:
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
-    with OpenEXR.File(header, channels) as f:
-        f.write(str(tmp))
-    tmp.replace(path)
+    try:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(tmp))
+        tmp.replace(path)
+    except Exception as exc:  # a full or read-only disk: no half-written file, the old one kept
+        tmp.unlink(missing_ok=True)
+        raise WriteFailed(path, exc) from None
     return path
 
 

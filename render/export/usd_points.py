@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdUtils, Vt
 
-from pipeline.cache import CacheReader, Frame
+from pipeline.cache import CacheReader, Frame, WriteFailed
 from pipeline.errors import RunFailure
 from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.export import UsdSpec
@@ -130,9 +130,12 @@ def _export_layer(layer: Sdf.Layer, path: Path) -> None:
     """Write an in-memory layer so that readers see the old file or the whole new one."""
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
-        if not layer.Export(str(tmp)):
-            raise OSError(f"USD could not write {tmp}")
-        os.replace(tmp, path)
+        try:
+            if not layer.Export(str(tmp)):
+                raise OSError(f"USD could not write {tmp}")
+            os.replace(tmp, path)
+        except Exception as exc:  # a full or read-only disk: USD's own error (Tf) or the rename's
+            raise WriteFailed(path, exc) from None
     finally:
         tmp.unlink(missing_ok=True)
 

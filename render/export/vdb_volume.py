@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.cache import CacheReader
+from pipeline.cache import CacheReader, free_space
 from pipeline.errors import RunFailure, StageUnavailable
 from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.export import VdbSpec
@@ -75,6 +75,7 @@ class WriterProcess:
     """The out-of-process writer: one JSON job per line in, one JSON reply per line out."""
 
     def __init__(self, python: str, scratch: Path):
+        self.scratch = scratch
         self._stderr = (scratch / "writer.stderr").open("w+")
         self.proc = subprocess.Popen(
             [python, str(WRITER)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr, text=True
@@ -249,7 +250,8 @@ def export_vdb(
 def _collect(writer: WriterProcess, frame: int) -> None:
     reply = writer.reply()
     if not reply.get("ok"):
-        raise RunFailure(f"frame {frame}: the VDB writer failed: {reply.get('error')}")
+        where = free_space(writer.scratch.parent)  # the vdb folder: a full disk shows here
+        raise RunFailure(f"frame {frame}: the VDB writer failed: {reply.get('error')}; {where}")
 
 
 def default_voxel_size(shot: LoadedShot) -> float:

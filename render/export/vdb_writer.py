@@ -55,8 +55,13 @@ def write_job(vdb, np, job) -> dict:
     grids = [_grid(vdb, np, spec, job["voxel_size"]) for spec in job["grids"]]
     out = job["out"]
     tmp = f"{os.path.dirname(out)}/.{os.path.basename(out)}.{os.getpid()}.tmp"
-    vdb.write(tmp, grids=grids, metadata=job.get("metadata") or {})
-    os.replace(tmp, out)
+    try:
+        vdb.write(tmp, grids=grids, metadata=job.get("metadata") or {})
+        os.replace(tmp, out)
+    except BaseException:  # a full or read-only disk: no half-written file left behind
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
     for spec in job["grids"]:
         os.unlink(spec["file"])
     return {"ok": True, "out": out, "active_voxels": {g.name: g.activeVoxelCount() for g in grids}}
