@@ -256,6 +256,8 @@ def cmd_run(args) -> int:
         stage_function(name)
     if "simulate" not in stages and not (dirs.cache / "manifest.json").exists():
         raise BadInput(f"{dirs.cache}: no cache to read; run the simulate stage first")
+    if "simulate" not in stages:
+        CacheReader(dirs.cache)  # a malformed manifest or a format this tallow cannot read: before the log
     options = RunOptions(
         frames=frames,
         resume=getattr(args, "resume", False),
@@ -315,6 +317,8 @@ def _check_cache_version(dirs: RunDirs, shot_hash: str, resume: bool, overwrite:
         raise CacheError(f"{manifest}: unreadable manifest ({exc}); pass --overwrite to replace it") from None
     if resume and old_hash != shot_hash:
         raise CacheError(f"{dirs.cache}: --resume needs a cache of this shot version (hash differs)")
+    if resume:
+        CacheReader(dirs.cache)  # a cache format this tallow cannot read (CacheVersionError) goes on no further
     if old_hash != shot_hash and not overwrite:
         raise CacheError(
             f"{dirs.cache}: holds a run of another shot version (hash {str(old_hash)[:12]}, this shot "

@@ -12,6 +12,7 @@ naming the file, the frame and what was expected:
       MisplacedFrame     its own metadata says it is another frame (a copied or renamed file)
       AttributeMismatch  attributes, dtypes or shapes differ from the manifest's table
       NonFiniteFrame     a NaN or infinite position
+      FrameVersionMismatch  its metadata names a cache format this code does not read
 """
 
 from __future__ import annotations
@@ -68,6 +69,16 @@ class CacheError(Exception):
     pass
 
 
+class CacheVersionError(CacheError):
+    """A cache (its manifest) in a format this code does not read: `version` as found, the `problem`
+    in words (both versions named), `shot` the shot name when the manifest gives it, `newer` when a
+    newer tallow wrote it."""
+
+    def __init__(self, version, problem: str, shot: str | None = None, newer: bool = False):
+        self.version, self.problem, self.shot, self.newer = version, problem, shot, newer
+        super().__init__(problem)
+
+
 class FrameError(CacheError):
     """One frame of a cache cannot be used: `path`, `frame` and the `problem` in words."""
 
@@ -98,3 +109,7 @@ class AttributeMismatch(DamagedFrame):
 
 class NonFiniteFrame(DamagedFrame):
     pass
+
+
+class FrameVersionMismatch(DamagedFrame):
+    """Its metadata names a cache format version this code does not read."""

@@ -19,13 +19,15 @@ import numpy as np
 from .errors import (
     AttributeMismatch,
     CacheError,
+    CacheVersionError,
     FrameError,
+    FrameVersionMismatch,
     MisplacedFrame,
     MissingFrame,
     NonFiniteFrame,
     UnreadableFrame,
 )
-from .schema import FRAME_PATTERN, MANIFEST, META_KEY, Manifest, frame_filename
+from .schema import FRAME_PATTERN, MANIFEST, META_KEY, Manifest, frame_filename, version_problem
 
 # what reading a damaged zip member can raise (truncation, a bad CRC, garbage in a header)
 READ_ERRORS = (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error)
@@ -166,6 +168,10 @@ class Frame:
                 self.frame,
                 f"its metadata says frame {meta['frame']}: the file of another frame (copied or renamed?)",
             )
+        if "schema_version" in meta and (problem := version_problem(meta["schema_version"])) is not None:
+            raise FrameVersionMismatch(
+                self.path, self.frame, f"its metadata says: {problem} (the manifest's is {m.schema_version})"
+            )
         if "shot_hash" in meta and meta["shot_hash"] != m.shot_hash:
             raise MisplacedFrame(
                 self.path,
@@ -248,7 +254,14 @@ class CacheReader:
             raise CacheError(f"{self.folder}: not a tallow cache (no {MANIFEST})")
         try:
             self.manifest = Manifest.from_json(json.loads(path.read_text()))
-        except (ValueError, KeyError, TypeError) as exc:
+        except CacheVersionError as exc:
+            if exc.newer:
+                fix = "read it with the tallow that wrote it (or a newer one)"
+            else:
+                shot = f"{exc.shot}.toml" if isinstance(exc.shot, str) else "SHOT.toml"
+                fix = f"make it again with this tallow: tallow run {shot} --out {self.folder.parent} --overwrite"
+            raise CacheVersionError(exc.version, f"{path}: {exc.problem}; {fix}", exc.shot, exc.newer) from None
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
             raise CacheError(f"{path}: malformed manifest ({exc})") from None
 
     def frames(self) -> list[int]:

@@ -5,9 +5,16 @@ One folder per run:
     particles.<frame:04d>.npz   one per frame, written atomically (temp file + rename)
 
 Each frame file holds one array per attribute (leading axis = particle) plus `__meta__`, a uint8
-array of UTF-8 JSON: the frame number and shot hash (recorded by the writer; caches written before
-it lack them), time = (frame - frame_start) / fps in s, and what the solver adds (substeps, counters,
-restart state). Nothing is ever pickled. The reader checks every frame against all of this.
+array of UTF-8 JSON: the frame number, shot hash and cache format version (recorded by the writer;
+caches written before it lack them), time = (frame - frame_start) / fps in s, and what the solver
+adds (substeps, counters, restart state). Nothing is ever pickled. The reader checks every frame
+against all of this.
+
+Versions: the manifest's and each frame's `schema_version` is the cache format's, SCHEMA_VERSION
+when written. A reader reads OLDEST_READABLE..SCHEMA_VERSION (an older format it can still read as
+it is) and refuses a newer one naming both versions, or an older one with the command that makes
+the cache again. Raise SCHEMA_VERSION when a change would mislead an older reader (an attribute's
+meaning or unit, the layout); raise OLDEST_READABLE when this reader can no longer read an old one.
 """
 
 from __future__ import annotations
@@ -17,7 +24,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-SCHEMA_VERSION = 1
+from .errors import CacheVersionError
+
+SCHEMA_VERSION = 1  # the cache format this code writes
+OLDEST_READABLE = 1  # the oldest format it reads
 MANIFEST = "manifest.json"
 FRAME_PATTERN = re.compile(r"^particles\.(\d{4,})\.npz$")
 META_KEY = "__meta__"
@@ -113,9 +123,15 @@ class Manifest:
 
     @staticmethod
     def from_json(d: dict) -> Manifest:
-        if d.get("schema_version") != SCHEMA_VERSION:
-            raise ValueError(f"cache schema_version {d.get('schema_version')}, this code reads {SCHEMA_VERSION}")
+        """The manifest; `CacheVersionError` for a format this code does not read (see the module)."""
+        version = d.get("schema_version") if isinstance(d, dict) else None
+        problem = version_problem(version)
+        if problem is not None:
+            newer = isinstance(version, int) and not isinstance(version, bool) and version > SCHEMA_VERSION
+            shot = d.get("shot") if isinstance(d, dict) else None
+            raise CacheVersionError(version, problem, shot.get("name") if isinstance(shot, dict) else None, newer)
         return Manifest(
+            schema_version=version,
             shot_name=d["shot"]["name"],
             shot_hash=d["shot"]["hash"],
             code_version=d["code_version"],
@@ -137,6 +153,22 @@ class Manifest:
             if a.name == name:
                 return a
         raise KeyError(name)
+
+
+def version_problem(version) -> str | None:
+    """What is wrong with a cache format version for this reader, or None when it reads it."""
+    readable = (
+        f"version {SCHEMA_VERSION}"
+        if OLDEST_READABLE == SCHEMA_VERSION
+        else f"versions {OLDEST_READABLE} to {SCHEMA_VERSION}"
+    )
+    if isinstance(version, bool) or not isinstance(version, int):
+        return f"no cache format version (schema_version {version!r}); this tallow reads {readable}"
+    if version > SCHEMA_VERSION:
+        return f"cache format version {version} is newer than this tallow reads ({readable}): a newer tallow wrote it"
+    if version < OLDEST_READABLE:
+        return f"cache format version {version} is older than this tallow reads ({readable})"
+    return None
 
 
 def default_units() -> dict:

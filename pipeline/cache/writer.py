@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CacheError, WriteFailed
-from .schema import FRAME_PATTERN, MANIFEST, META_KEY, Manifest, frame_filename
+from .schema import FRAME_PATTERN, MANIFEST, META_KEY, SCHEMA_VERSION, Manifest, frame_filename
 
 
 @contextmanager
@@ -105,7 +105,8 @@ class CacheWriter:
             except ValueError as exc:
                 raise CacheError(f"frame {frame}: {exc}") from None
         meta = dict(meta or {})
-        for key, value in (("frame", frame), ("shot_hash", self.manifest.shot_hash)):
+        recorded = (("frame", frame), ("shot_hash", self.manifest.shot_hash), ("schema_version", SCHEMA_VERSION))
+        for key, value in recorded:
             if meta.setdefault(key, value) != value:  # the reader checks both against the file's name and manifest
                 raise CacheError(f"frame {frame}: meta {key!r} is {meta[key]!r}, expected {value!r}")
         payload = dict(arrays)
