@@ -9,7 +9,10 @@ What it adds to `load_shot`, which sees the spec only:
 - mesh files: that they load, have faces, are watertight and enclose a positive volume;
 - mesh objects inside the domain, and meshes in the particle, lattice and grid estimates;
 - every object holds at least one particle at its spacing, and not all of them inside colliders
-  (solver/layout.py drops object particles within half a spacing of a collider).
+  (solver/layout.py drops object particles within half a spacing of a collider, and logs how many);
+- no two objects overlap: an object with a particle inside another object's shape is refused,
+  naming both (touching is fine; two objects' particles in one place would start the run at twice
+  the rest density there).
 
 `check_shot` is what `tallow check` runs: `load_shot` and `preflight` on the shot as the command
 line chooses it, and again on every other `[profiles.<name>]` of the file, so that a profile
@@ -49,6 +52,7 @@ def preflight(shot: LoadedShot) -> Preflight:
     if problems:  # nothing is sampled for a shot that is out of its domain or too large
         raise ShotError(problems)
     problems += _seeding_problems(shot, meshes)
+    problems += _overlap_problems(shot, meshes)
     problems += _motion_problems(path, spec, shot.materials)
     if problems:
         raise ShotError(problems)
@@ -185,6 +189,46 @@ def _seeding_problems(shot: LoadedShot, meshes: dict) -> list[ShotProblem]:
                     "an object not entirely inside colliders (its particles within half a spacing of a "
                     "collider are dropped)",
                     f"all {inside:,} of its particles at spacing {s:g} m lie in {names}",
+                )
+            )
+    return problems
+
+
+def _overlap_problems(shot: LoadedShot, meshes: dict) -> list[ShotProblem]:
+    """Objects that overlap: the lattice points of each object (as solver/layout.py seeds them) that
+    lie inside another object's shape; each pair reported once, on the later object's key."""
+    from solver import seeding
+
+    spec, problems = shot.spec, []
+    objs = spec.objects
+    if len(objs) < 2:
+        return problems
+    inside = [[0] * len(objs) for _ in objs]  # inside[j][i]: particles of object j inside object i
+    totals, spacings = [], []
+    for j, obj in enumerate(objs):
+        s = budget.seeded_spacing(spec, obj)
+        total = 0
+        for pts in seeding.solid_chunks(obj.shape, s, meshes.get(f"objects[{j}].shape.path"), anchor=spec.domain.min):
+            total += len(pts)
+            for i, other in enumerate(objs):
+                if i != j and len(pts):
+                    sd = seeding.signed_distance(other.shape, pts, meshes.get(f"objects[{i}].shape.path"))
+                    inside[j][i] += int((sd < -1e-9).sum())
+        totals.append(total)
+        spacings.append(s)
+    for j in range(len(objs)):
+        for i in range(j):
+            a, b = (j, i) if inside[j][i] or not inside[i][j] else (i, j)  # a's particles inside b
+            if not inside[a][b]:
+                continue
+            problems.append(
+                ShotProblem(
+                    shot.path,
+                    f"objects[{j}].shape",
+                    f"an object apart from objects[{i}] {objs[i].name!r} (objects may touch, not overlap: "
+                    "move or shrink one of them, or make the inner one a collider)",
+                    f"{inside[a][b]:,} of the {totals[a]:,} particles of objects[{a}] {objs[a].name!r} at spacing "
+                    f"{spacings[a]:g} m lie inside objects[{b}] {objs[b].name!r}",
                 )
             )
     return problems

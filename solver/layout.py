@@ -4,6 +4,7 @@ is the material's rest density."""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,6 +15,8 @@ from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.budget import seeded_spacing
 
 from .contract import SOLVER_ATTRIBUTES
+
+log = logging.getLogger("tallow")
 
 WALL_TEMPERATURE_K = 293.15  # domain walls sit at 20 °C (insulated: they exchange no heat)
 
@@ -68,7 +71,18 @@ def build_layout(shot: LoadedShot, calibrate: bool = True) -> Layout:
         pts = seeding.sample_solid(obj.shape, s, meshes.get(("objects", i)), anchor=spec.domain.min)
         for c, col in enumerate(spec.colliders):  # no object particle inside a collider
             if len(pts):
-                pts = pts[seeding.signed_distance(col.shape, pts, meshes.get(("colliders", c))) > s / 2]
+                keep = seeding.signed_distance(col.shape, pts, meshes.get(("colliders", c))) > s / 2
+                if not keep.all():
+                    log.info(
+                        "objects[%d] %r: %d of its %d particles lie within half a spacing of colliders[%d] %r: removed",
+                        i,
+                        obj.name,
+                        int((~keep).sum()),
+                        len(keep),
+                        c,
+                        col.name,
+                    )
+                pts = pts[keep]
         if len(pts) == 0:
             raise ShotError(
                 [
