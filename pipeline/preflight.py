@@ -78,16 +78,22 @@ def check_shot(path: Path, overrides=()) -> tuple[LoadedShot | None, list[ShotPr
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
         return shot, problems  # the load above has said what is wrong with the file
     seen = {(p.key, p.expected, p.got) for p in problems}
-    for name in other_profiles(raw, overrides):
-        choose = Override(("shot", "profile"), name, name, origin="profile")
+    variants = [
+        (f"profiles.{name}", [*overrides, Override(("shot", "profile"), name, name, origin="profile")])
+        for name in other_profiles(raw, overrides)
+    ]
+    unchosen = [ov for ov in overrides if ov.key != ("shot", "profile")]
+    if len(unchosen) < len(overrides) and other_profiles(raw, unchosen) != other_profiles(raw, overrides):
+        variants.append(("the file's own profile", unchosen))  # --profile chose one: the tables as written too
+    for label, variant in variants:
         try:
-            preflight(load_shot(path, [*overrides, choose]))
+            preflight(load_shot(path, variant))
         except ShotError as exc:
             for p in exc.problems:
                 if (p.key, p.expected, p.got) in seen:
                     continue  # the shot's own problem, already reported
                 seen.add((p.key, p.expected, p.got))
-                key = p.key if f"profiles.{name}." in p.key else f"{p.key} (with profiles.{name})"
+                key = p.key if f"{label}." in p.key else f"{p.key} (with {label})"
                 problems.append(ShotProblem(p.file, key, p.expected, p.got))
     return (shot if not problems else None), problems
 

@@ -159,3 +159,14 @@ def test_check_passes_good_profiles_and_reports_a_shot_problem_once(tmp_path, ca
     assert main(["check", str(bad)]) == 2
     lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("bad  ")]
     assert len(lines) == 1 and "terms.ghost.friction" in lines[0], lines  # coarse sets it; fine has it too
+
+
+def test_check_with_a_profile_chosen_validates_the_tables_as_written_too(tmp_path, capsys):
+    """`--profile coarse` hides a bad spacing the coarse profile replaces; check still finds it in the
+    file's own tables (what a run without --profile takes)."""
+    path = _shot(tmp_path)
+    path.write_text(path.read_text().replace("spacing = 0.008", "spacing = nan", 1))
+    assert load_shot(path, [parse_override("shot.profile=coarse")]).spec.objects[0].spacing == 0.01
+    assert main(["check", str(path), "--profile", "coarse"]) == 2
+    err = capsys.readouterr().err
+    assert f"bad  {path}: objects[0].spacing (with the file's own profile): " in err, err
