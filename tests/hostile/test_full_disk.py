@@ -238,3 +238,57 @@ def test_a_usd_file_that_cannot_be_written_is_not_left_half_written(tmp_path, re
     # an export clears the previous one first (a stale entry never names missing clips): nothing is left
     assert not entry.exists()
     assert not [p for p in (out / "usd").rglob("*") if ".tmp" in p.name]
+
+
+def test_an_exr_that_cannot_be_written_leaves_nothing(tmp_path, monkeypatch):
+    from render.output import write_exr
+
+    aovs = {
+        "beauty": np.zeros((4, 6, 3), np.float32),
+        "alpha": np.ones((4, 6), np.float32),
+        "depth": np.zeros((4, 6), np.float32),
+        "thickness": np.zeros((4, 6), np.float32),
+        "normal": np.zeros((4, 6, 3), np.float32),
+    }
+    path = tmp_path / "shot.1001.exr"
+    _failing_replace(monkeypatch, {path.name}, errno.ENOSPC)
+    with pytest.raises(WriteFailed) as info:
+        write_exr(path, aovs)
+    assert str(info.value).startswith(f"{path}: could not write it: No space left on device [ENOSPC]; ")
+    assert list(tmp_path.iterdir()) == []
+
+
+class _FullDiskVdb:
+    """Stands in for pyopenvdb: its write() leaves part of the file, then fails as a full disk does."""
+
+    @staticmethod
+    def write(path, grids, metadata):
+        Path(path).write_bytes(b"half a vdb")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_the_vdb_writer_leaves_no_half_written_file(tmp_path):
+    from render.export.vdb_writer import write_job
+
+    out = tmp_path / "shot.1001.vdb"
+    with pytest.raises(OSError):
+        write_job(_FullDiskVdb, np, {"out": str(out), "voxel_size": 0.01, "grids": []})
+    assert list(tmp_path.iterdir()) == []  # neither the file nor its temp
+
+
+def test_a_failed_vdb_frame_names_the_free_space(tmp_path):
+    from pipeline.errors import RunFailure
+    from render.export.vdb_volume import _collect
+
+    class Writer:
+        scratch = tmp_path / ".tallow-vdb-scratch"
+
+        @staticmethod
+        def reply():
+            return {"ok": False, "error": "OSError: [Errno 28] No space left on device"}
+
+    with pytest.raises(RunFailure) as info:
+        _collect(Writer, 1003)
+    text = str(info.value)
+    assert text.startswith("frame 1003: the VDB writer failed: OSError: [Errno 28] No space left on device; ")
+    assert " free of " in text and text.endswith(f" on {tmp_path}") and "\n" not in text
