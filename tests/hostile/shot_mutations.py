@@ -21,6 +21,7 @@ Every one of these must make `tallow check` exit 2 naming the file and the key p
 
 from __future__ import annotations
 
+import collections
 import copy
 import json
 import math
@@ -504,3 +505,46 @@ def all_mutations(shots: list[ShippedShot] | None = None):
 
 
 UNKNOWN_KEYS = ("bogus", "radius", "temperature", "spacing_m", "Name", "colour")
+
+
+def sweep(kinds: typing.Sequence[str] = KINDS) -> tuple[collections.Counter, collections.Counter, list[str]]:
+    """Every mutation of the kinds through `tallow check`, judged as the property test judges one:
+    (refused per kind, tried per kind, a description of each one not refused properly)."""
+    import tempfile
+
+    refused, tried, bad = collections.Counter(), collections.Counter(), []
+    for m in all_mutations():
+        if m.kind not in kinds:
+            continue
+        tried[m.kind] += 1
+        with tempfile.TemporaryDirectory() as tmp:
+            folder = Path(tmp)
+            outcome = run_check(m, folder)
+            named = f"bad  {folder / m.shot.name}: " in outcome.stderr
+        ok = (
+            outcome.status == 2
+            and named
+            and any(related(k, m.key) for k in outcome.keys)
+            and outcome.written == ()
+            and "Traceback" not in outcome.stderr
+        )
+        if ok:
+            refused[m.kind] += 1
+        else:
+            bad.append(f"{m.describe()}: status {outcome.status}")
+    return refused, tried, bad
+
+
+if __name__ == "__main__":  # the exhaustive sweep: .venv/bin/python tests/hostile/shot_mutations.py [KIND...]
+    import logging
+    import sys
+
+    logging.disable(logging.WARNING)
+    chosen = tuple(sys.argv[1:]) or KINDS
+    refused, tried, bad = sweep(chosen)
+    for kind in chosen:
+        print(f"{kind:>16}: {refused[kind]:>6} of {tried[kind]:>6} refused")
+    print(f"{'all':>16}: {sum(refused.values()):>6} of {sum(tried.values()):>6} refused")
+    for line in bad:
+        print("not refused:", line)
+    sys.exit(1 if bad else 0)
