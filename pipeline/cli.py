@@ -19,9 +19,10 @@ from pathlib import Path
 from solver import runtime
 
 from . import __version__
-from .cache import CacheError, CacheReader
+from .cache import CacheError, CacheReader, WriteFailed
+from .cache.errors import DISK_ERRNOS
 from .errors import BadInput, RunFailure, StageUnavailable
-from .preflight import preflight
+from .preflight import check_shot, preflight
 from .shot import ShotError, load_shot
 from .stages import DEFAULT_STAGES, STAGES, RunDirs, RunOptions, log, run_stages, setup_run_log
 
@@ -277,6 +278,9 @@ def _dispatch(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for records and reports
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    # a run log on a disk that fills up loses its last lines; the command's own message says why it
+    # stopped, without the logging module's traceback for every line it could not write
+    logging.raiseExceptions = False
     try:
         return {
             "check": cmd_check,
@@ -297,7 +301,7 @@ def _dispatch(argv: list[str] | None) -> int:
     except StageUnavailable as exc:
         print(f"tallow: {exc}", file=sys.stderr)
         return EXIT_FAILURE
-    except RunFailure as exc:
+    except (RunFailure, WriteFailed) as exc:  # WriteFailed: a full or read-only disk, one line, no traceback
         print(f"tallow: run failed: {exc}", file=sys.stderr)
         return EXIT_FAILURE
 
@@ -305,17 +309,17 @@ def _dispatch(argv: list[str] | None) -> int:
 def cmd_check(args) -> int:
     status = EXIT_OK
     for path in args.shots:
-        try:
-            shot = load_shot(path, args.set)
-            preflight(shot)  # the set-up rules `run` applies (meshes, seeding, sizes)
-            print(
-                f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
-                f"terms: {', '.join(shot.spec.terms.enabled()) or 'none'})"
-            )
-        except ShotError as exc:
+        # the set-up rules `run` applies (meshes, seeding, sizes), to the shot and each other profile
+        shot, problems = check_shot(path, args.set)
+        if problems:
             status = EXIT_BAD_INPUT
-            for problem in exc.problems:
+            for problem in problems:
                 print(f"bad  {problem}", file=sys.stderr)
+            continue
+        print(
+            f"ok   {path}  ({shot.name}, frames {shot.spec.shot.frames[0]}-{shot.spec.shot.frames[1]}, "
+            f"terms: {', '.join(shot.spec.terms.enabled()) or 'none'})"
+        )
     return status
 
 
@@ -337,6 +341,8 @@ def cmd_run(args) -> int:
         stage_function(name)
     if "simulate" not in stages and not (dirs.cache / "manifest.json").exists():
         raise BadInput(f"{dirs.cache}: no cache to read; run the simulate stage first")
+    if "simulate" not in stages:
+        CacheReader(dirs.cache)  # a malformed manifest or a format this tallow cannot read: before the log
     options = RunOptions(
         frames=frames,
         resume=getattr(args, "resume", False),
@@ -344,19 +350,24 @@ def cmd_run(args) -> int:
         arch=getattr(args, "arch", None) or shot.spec.shot.arch,
         progress=_progress_printer(),
     )
-    logfile = setup_run_log(dirs, shot.name)
-    log.info(
-        "shot %s (%s), hash %s, stages %s, frames %d-%d",
-        shot.name,
-        shot.path,
-        shot.hash[:12],
-        ",".join(stages),
-        *frames,
-    )
     try:
-        results = run_stages(shot, dirs, stages, options)
-    finally:
-        options.progress.close()
+        logfile = setup_run_log(dirs, shot.name)
+        log.info(
+            "shot %s (%s), hash %s, stages %s, frames %d-%d",
+            shot.name,
+            shot.path,
+            shot.hash[:12],
+            ",".join(stages),
+            *frames,
+        )
+        try:
+            results = run_stages(shot, dirs, stages, options)
+        finally:
+            options.progress.close()
+    except OSError as exc:  # a write the stages did not name (the lock, the log, a scratch file)
+        if isinstance(exc, WriteFailed) or exc.errno not in DISK_ERRNOS:
+            raise
+        raise WriteFailed(exc.filename or dirs.root, exc) from None
     print(json.dumps({"shot": shot.name, "out": str(dirs.root), "log": str(logfile), "stages": results}, indent=2))
     return EXIT_OK
 
@@ -391,6 +402,8 @@ def _check_cache_version(dirs: RunDirs, shot_hash: str, resume: bool, overwrite:
         raise CacheError(f"{manifest}: unreadable manifest ({exc}); pass --overwrite to replace it") from None
     if resume and old_hash != shot_hash:
         raise CacheError(f"{dirs.cache}: --resume needs a cache of this shot version (hash differs)")
+    if resume:
+        CacheReader(dirs.cache)  # a cache format this tallow cannot read (CacheVersionError) goes on no further
     if old_hash != shot_hash and not overwrite:
         raise CacheError(
             f"{dirs.cache}: holds a run of another shot version (hash {str(old_hash)[:12]}, this shot "

@@ -9,7 +9,14 @@ What it adds to `load_shot`, which sees the spec only:
 - mesh files: that they load, have faces, are watertight and enclose a positive volume;
 - mesh objects inside the domain, and meshes in the particle, lattice and grid estimates;
 - every object holds at least one particle at its spacing, and not all of them inside colliders
-  (solver/layout.py drops object particles within half a spacing of a collider).
+  (solver/layout.py drops object particles within half a spacing of a collider, and logs how many);
+- no two objects overlap: an object with a particle inside another object's shape is refused,
+  naming both (touching is fine; two objects' particles in one place would start the run at twice
+  the rest density there).
+
+`check_shot` is what `tallow check` runs: `load_shot` and `preflight` on the shot as the command
+line chooses it, and again on every other `[profiles.<name>]` of the file, so that a profile
+holding NaN, inf or a string is refused at check time, not when that profile first runs.
 """
 
 from __future__ import annotations
@@ -18,8 +25,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .shot import LoadedShot, ShotError, ShotProblem, budget
+from .shot import LoadedShot, ShotError, ShotProblem, budget, load_shot
 from .shot.load import placement_problems
+from .shot.overrides import Override
+from .shot.profiles import other_profiles
 
 
 @dataclass(frozen=True)
@@ -43,10 +52,50 @@ def preflight(shot: LoadedShot) -> Preflight:
     if problems:  # nothing is sampled for a shot that is out of its domain or too large
         raise ShotError(problems)
     problems += _seeding_problems(shot, meshes)
+    problems += _overlap_problems(shot, meshes)
     problems += _motion_problems(path, spec, shot.materials)
     if problems:
         raise ShotError(problems)
     return Preflight(est, meshes)
+
+
+def check_shot(path: Path, overrides=()) -> tuple[LoadedShot | None, list[ShotProblem]]:
+    """The shot as `overrides` choose it, loaded and preflighted, and every problem found in it and
+    in each of the file's other profiles (each applied, then `--set`, then validated the same way).
+    A problem a profile brings names the profile: its own entries by their `profiles.<name>."key"`,
+    any other with "(with profiles.<name>)" after the key. None for the shot when it is refused."""
+    import tomllib
+
+    shot, problems = None, []
+    try:
+        shot = load_shot(path, overrides)
+        preflight(shot)
+    except ShotError as exc:
+        shot, problems = None, list(exc.problems)
+    try:
+        with Path(path).open("rb") as f:
+            raw = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return shot, problems  # the load above has said what is wrong with the file
+    seen = {(p.key, p.expected, p.got) for p in problems}
+    variants = [
+        (f"profiles.{name}", [*overrides, Override(("shot", "profile"), name, name, origin="profile")])
+        for name in other_profiles(raw, overrides)
+    ]
+    unchosen = [ov for ov in overrides if ov.key != ("shot", "profile")]
+    if len(unchosen) < len(overrides) and other_profiles(raw, unchosen) != other_profiles(raw, overrides):
+        variants.append(("the file's own profile", unchosen))  # --profile chose one: the tables as written too
+    for label, variant in variants:
+        try:
+            preflight(load_shot(path, variant))
+        except ShotError as exc:
+            for p in exc.problems:
+                if (p.key, p.expected, p.got) in seen:
+                    continue  # the shot's own problem, already reported
+                seen.add((p.key, p.expected, p.got))
+                key = p.key if f"{label}." in p.key else f"{p.key} (with {label})"
+                problems.append(ShotProblem(p.file, key, p.expected, p.got))
+    return (shot if not problems else None), problems
 
 
 # ---------------------------------------------------------------- meshes
@@ -146,6 +195,46 @@ def _seeding_problems(shot: LoadedShot, meshes: dict) -> list[ShotProblem]:
                     "an object not entirely inside colliders (its particles within half a spacing of a "
                     "collider are dropped)",
                     f"all {inside:,} of its particles at spacing {s:g} m lie in {names}",
+                )
+            )
+    return problems
+
+
+def _overlap_problems(shot: LoadedShot, meshes: dict) -> list[ShotProblem]:
+    """Objects that overlap: the lattice points of each object (as solver/layout.py seeds them) that
+    lie inside another object's shape; each pair reported once, on the later object's key."""
+    from solver import seeding
+
+    spec, problems = shot.spec, []
+    objs = spec.objects
+    if len(objs) < 2:
+        return problems
+    inside = [[0] * len(objs) for _ in objs]  # inside[j][i]: particles of object j inside object i
+    totals, spacings = [], []
+    for j, obj in enumerate(objs):
+        s = budget.seeded_spacing(spec, obj)
+        total = 0
+        for pts in seeding.solid_chunks(obj.shape, s, meshes.get(f"objects[{j}].shape.path"), anchor=spec.domain.min):
+            total += len(pts)
+            for i, other in enumerate(objs):
+                if i != j and len(pts):
+                    sd = seeding.signed_distance(other.shape, pts, meshes.get(f"objects[{i}].shape.path"))
+                    inside[j][i] += int((sd < -1e-9).sum())
+        totals.append(total)
+        spacings.append(s)
+    for j in range(len(objs)):
+        for i in range(j):
+            a, b = (j, i) if inside[j][i] or not inside[i][j] else (i, j)  # a's particles inside b
+            if not inside[a][b]:
+                continue
+            problems.append(
+                ShotProblem(
+                    shot.path,
+                    f"objects[{j}].shape",
+                    f"an object apart from objects[{i}] {objs[i].name!r} (objects may touch, not overlap: "
+                    "move or shrink one of them, or make the inner one a collider)",
+                    f"{inside[a][b]:,} of the {totals[a]:,} particles of objects[{a}] {objs[a].name!r} at spacing "
+                    f"{spacings[a]:g} m lie inside objects[{b}] {objs[b].name!r}",
                 )
             )
     return problems
