@@ -407,6 +407,10 @@ def _check_viscoelasticity(path: Path, spec: Shot, materials: dict, problems: li
                 repr(visc.method),
             )
         )
+    if spec.solver.scheme == "dfsph":  # its density solve's kicks feed the elastic memory (docs/method.md)
+        problems.append(
+            ShotProblem(path, "solver.scheme", '"wcsph" with [terms.viscoelasticity]', repr(spec.solver.scheme))
+        )
     # the stress's boundary terms are written for boundary particles only (docs/method.md)
     if spec.domain.walls == "map":
         problems.append(

@@ -57,9 +57,10 @@ spacing = {spacing}
 phase = "liquid"
 material_overrides = {{ viscosity_table = [[20.0, {viscosity}]] }}
 [solver]
-scheme = "dfsph"
 gravity = [0.0, 0.0, 0.0]
 dt_max = 0.005
+[solver.wcsph]
+sound_speed = 1.0
 [terms.viscosity]
 method = "implicit"
 [terms.viscoelasticity]
@@ -229,7 +230,6 @@ spacing = {spacing}
 phase = "liquid"
 material_overrides = {{ viscosity_table = [[20.0, {viscosity!r}]] }}
 [solver]
-scheme = "dfsph"
 dt_max = 0.002
 [terms.viscosity]
 method = "implicit"

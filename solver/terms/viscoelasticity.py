@@ -1,27 +1,29 @@
-"""The viscoelastic melt: an upper-convected Maxwell fluid whose modulus and viscosity follow the
-temperature (the seed abstract's elastic stress term in the Navier-Stokes equation, with "the
-viscosity and elastic stress coefficient determined by the temperature").
+"""The viscoelastic melt: a Maxwell fluid whose modulus and viscosity follow the temperature (the
+seed abstract's elastic stress term in the Navier-Stokes equation, "the viscosity and elastic stress
+coefficient determined by the temperature").
 
-Each liquid particle carries an extra stress τ (symmetric, Pa), advected with it and evolved by
+Each liquid particle carries an extra stress τ (symmetric, Pa), advected with it:
 
-    Dτ/Dt = L τ + τ Lᵀ + 2 G D − τ / λ,      L = ∇v, D = ½ (L + Lᵀ), λ = μ(T) / G(T)
+    Dτ/Dt = W τ − τ W + 2 G D − τ / λ     rate = "corotational" (default; Jaumann)
+    Dτ/Dt = L τ + τ Lᵀ + 2 G D − τ / λ    rate = "upper_convected" (Oldroyd-B without solvent)
+    L = ∇v, D = ½ (L + Lᵀ), W = ½ (L − Lᵀ), λ = μ(T) / G(T)
 
-(the upper-convected Maxwell model, Oldroyd-B without a solvent: Bird, Armstrong & Hassager 1987,
-ch. 5). It is the one constitutive law of the melt: the viscosity term's μ(T) is the Maxwell
-element's viscosity, G(T) comes from the material's `shear_modulus_table`. Over times long against
-λ the melt is the viscous liquid of μ(T); over short ones an elastic solid of modulus G, so a warm
-block sags and springs back before it flows. Why this model: it has analytic solutions in the cases
-we validate against (stress relaxation, start-up of Poiseuille flow), reduces exactly to the
-Newtonian melt as G → ∞, and needs no rest state, which a liquid does not have (the corotated
-elasticity of elasticity.py keeps one for the solid).
+(Bird, Armstrong & Hassager 1987, chs. 5 and 7). It is the one constitutive law of the melt: the
+viscosity term's μ(T) is the Maxwell element's viscosity, G(T) the material's
+`shear_modulus_table`. Over times long against λ the melt is the viscous liquid of μ(T), over short
+ones an elastic solid of modulus G. It needs no rest state, which a liquid does not have (the
+corotated elasticity of elasticity.py keeps one for the solid), and reduces exactly to the Newtonian
+melt as G → ∞. The corotational rate is the default because the upper-convected stress grows
+without bound once an extension rate passes 1/(2λ) (its infinite extensional viscosity): a caramel
+ball's impact blew up with it.
 
-Time stepping, semi-implicit (stable at any G Δt² / (ρ h²)): over a substep with D held fixed the
-relaxation is exact, τ(Δt) = a τ + 2 b D with a = e^(−Δt/λ), b = μ (1 − a). The part a τ of the
-stress the particle already holds (after the explicit convected rate, Δt (L τ + τ Lᵀ)) is a force in
-the scheme's force pass, (1/ρ) ∇·τ as Σ_j m_j (τ_i/ρ_i² + τ_j/ρ_j²) ∇W_ij; the part 2 b D of this
-substep is the viscosity term's implicit solve with μ replaced by b, so the stiff response is
-backward Euler. After the solve τ ← a τ + 2 b D(v), D from the solved velocities, deviatoric. As
-G → ∞, a → 0 and b → μ: the Newtonian melt exactly. As μ → ∞, b → G Δt: implicit elasticity.
+Time stepping, semi-implicit: over a substep with D held fixed the relaxation is exact,
+τ(Δt) = a τ + 2 b D with a = e^(−Δt/λ), b = μ (1 − a) (1 − a without float32 cancellation). The
+stress the particle holds (after the explicit convected rate, then times a) is a force of the
+scheme's force pass, (1/ρ) ∇·τ as Σ_j m_j (τ_i/ρ_i² + τ_j/ρ_j²) ∇W_ij; the part 2 b D of the substep
+itself is the viscosity term's implicit solve with μ replaced by b (backward Euler). After the solve
+τ ← a τ + 2 b D(v), D deviatoric from the solved velocities. G → ∞: a → 0, b → μ, the Newtonian
+melt. μ → ∞: b → G Δt, implicit elasticity.
 A yield stress σ_y (material `yield_stress`): the element relaxes only the part of |τ| above σ_y
 (|τ| = √(½ τ':τ'), τ' deviatoric), below it the melt is elastic (a = 1, b = G Δt).
 Hand-over with the solid: τ lives on liquid particles only. A solid that melts starts its melt
@@ -29,9 +31,9 @@ stress at zero, as the solid's own (corotated) stress has faded to zero at the m
 (elasticity.py, softening_k); a particle that sets drops τ. Split children copy τ; a merge takes the
 mass-weighted mean (splitting.py). τ is restart state (cache attribute `elastic_stress`).
 Solid neighbours take the viscosity term's no-slip extrapolation for ∇v and the particle's own τ
-(a mirror) in ∇·τ; volume-map walls and colliders are refused at load (a ball dropped on a map
-plate threw its melt out). Step limits: dt ≤ convected_cfl / max |L| (the explicit convected rate)
-and dt ≤ wave_cfl · spacing / √(a G / ρ) (the shear waves of the stress carried explicitly).
+(a mirror) in ∇·τ. WCSPH only, particle walls only (the load refuses DFSPH and volume maps; why:
+docs/method.md). Step limits: dt ≤ convected_cfl / max |L| and dt ≤ wave_cfl · spacing / √(a G / ρ)
+(the shear waves of the stress carried explicitly).
 Reads: position, velocity, mass, density, temperature, mu, phase, object. Writes: elastic_stress,
 mu (the substep's b, which the implicit viscosity solves with).
 """
@@ -63,6 +65,16 @@ def to_sym(m: ti.math.mat3) -> Sym:
     return Sym(
         m[0, 0], m[1, 1], m[2, 2], 0.5 * (m[0, 1] + m[1, 0]), 0.5 * (m[0, 2] + m[2, 0]), 0.5 * (m[1, 2] + m[2, 1])
     )
+
+
+@ti.func
+def one_minus_exp(x: ti.f32) -> ti.f32:
+    """1 − e^(−x) without the cancellation of 1 − exp(−x) in float32 at small x (Δt ≪ λ: a stiff
+    elastic melt's b = μ (1 − a) would round to zero below x ≈ 6e-8 and lose digits well above)."""
+    out = 1.0 - ti.exp(-x)
+    if x < 1e-3:
+        out = x * (1.0 - x * (0.5 - x / 6.0))
+    return out
 
 
 @ti.func
@@ -98,6 +110,7 @@ class Viscoelasticity(Term):
         self.modulus_value = float(params.shear_modulus or 0.0)
         self.relaxation_value = float(params.relaxation_time or 0.0)
         self.convected_cfl = float(params.convected_cfl)
+        self.upper_convected = params.rate == "upper_convected"
         tables, yields = [], []
         for k, m in enumerate(ctx.materials):
             if m is None or self.fixed_modulus or self.fixed_relaxation:
@@ -205,11 +218,16 @@ class Viscoelasticity(Term):
             if s.phase[i] == LIQUID:
                 L = self.velocity_gradient(i)
                 tau = to_matrix(s.elastic_stress[i])
-                tau += dt * (L @ tau + tau @ L.transpose())
+                if ti.static(self.upper_convected):
+                    tau += dt * (L @ tau + tau @ L.transpose())
+                else:  # Jaumann: the stress turns with the spin W = ½ (L − Lᵀ), it is not stretched
+                    W = 0.5 * (L - L.transpose())
+                    tau += dt * (W @ tau - tau @ W)
                 mu = s.mu[i]
                 G = self.modulus(i)
-                a = ti.exp(-dt * G / mu)  # e^(−Δt/λ), λ = μ/G
-                b = mu * (1.0 - a)
+                x = dt * G / mu  # Δt / λ, λ = μ/G
+                a = ti.exp(-x)
+                b = mu * one_minus_exp(x)
                 if ti.static(self.has_yield):
                     sy = self.yield_stress[s.object[i]]
                     m = shear_magnitude(tau)

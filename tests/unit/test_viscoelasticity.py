@@ -14,7 +14,7 @@ from pipeline.shot import ShotError, load_shot
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ROOT / "tests" / "shots" / "tiny_drop.toml"
 
-# the tiny drop under DFSPH with a Maxwell melt: μ = 5 Pa s, G = 50 Pa (λ = 0.1 s)
+# the tiny drop (WCSPH) with a Maxwell melt: μ = 5 Pa s, G = 50 Pa (λ = 0.1 s)
 MAXWELL = """[terms.viscosity]
 method = "implicit"
 viscosity = 5.0
@@ -25,7 +25,6 @@ shear_modulus = 50.0
 
 def maxwell_text(extra: str = MAXWELL) -> str:
     text = TINY.read_text()
-    text = text.replace('kernel = "cubic"', 'kernel = "cubic"\nscheme = "dfsph"')
     return text.replace("[terms.viscosity]\n", extra)
 
 
@@ -40,6 +39,7 @@ def maxwell_text(extra: str = MAXWELL) -> str:
         ("no_table", "objects[0].material_overrides.shear_modulus_table"),
         ("no_viscosity", "terms.viscoelasticity"),
         ("map_walls", "domain.walls"),
+        ("dfsph", "solver.scheme"),
     ],
 )
 def test_bad_input_is_refused_naming_the_key_and_nothing_is_written(tmp_path, tallow_cmd, change, key):
@@ -61,6 +61,8 @@ def test_bad_input_is_refused_naming_the_key_and_nothing_is_written(tmp_path, ta
         text = text.replace("shear_modulus = 50.0\n", "")
     elif change == "map_walls":  # the stress's boundary terms are the particles' only
         text = text.replace("[domain]\n", '[domain]\nwalls = "map"\n')
+    elif change == "dfsph":  # its density solve's kicks feed the elastic memory
+        text = text.replace('kernel = "cubic"', 'kernel = "cubic"\nscheme = "dfsph"')
     elif change == "no_viscosity":
         text = text.replace('[terms.viscosity]\nmethod = "implicit"\nviscosity = 5.0\n', "")
     shot = tmp_path / "bad.toml"
@@ -112,6 +114,7 @@ def prestrained(tmp_path_factory):
     runtime.init("cpu")
     extra = MAXWELL + "initial_strain = [[0.0, 0.01, 0.0], [0.01, 0.0, 0.0], [0.0, 0.0, 0.0]]\n"
     text = maxwell_text(extra).replace("[solver]\n", "[solver]\ngravity = [0.0, 0.0, 0.0]\n")
+    text += "\n[solver.wcsph]\nsound_speed = 2.0\n"
     shot = tmp_path_factory.mktemp("prestrained") / "shot.toml"
     shot.write_text(text)
     return Simulation(load_shot(shot), "cpu")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -19,6 +19,10 @@ class ViscoelasticityParams(Spec):
     """An elastic stress carried by each liquid particle and relaxed at λ = μ(T) / G(T): the melt
     springs back over λ and flows over longer times (docs/method.md, "Viscoelastic melt")."""
 
+    # the objective stress rate: "corotational" (Jaumann: the stress turns with the melt's spin; stress
+    # stays bounded in fast extension) or "upper_convected" (Oldroyd: stretched with the melt, whose
+    # stress grows without bound once the extension rate passes 1/(2λ): a drop's impact blew up with it)
+    rate: Literal["corotational", "upper_convected"] = "corotational"
     # Pa; overrides every material's shear_modulus_table (a constant G)
     shear_modulus: PositiveFloat | None = None
     # s; instead of G: a constant relaxation time, G = μ(T) / λ
