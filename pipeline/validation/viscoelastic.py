@@ -248,32 +248,39 @@ def _energy(sim) -> float:
 
 
 def viscoelastic_sweep(quick: bool, arch: str) -> CaseResult:
-    """G 1e2-1e7 Pa x μ 1e-2-1e5 Pa s, a block at rest on a floor for 0.2 s: finite, kinetic + potential energy never above its start (1 %)."""
+    """G 1e2-1e7 Pa x μ 1e-2-1e5 Pa s, a block at rest on a floor: finite, kinetic + potential energy never above its start (1 %), no particle faster than a collapsing column's front."""
     spacing = 2e-3 if quick else 1.25e-3
-    t_end = 0.2
+    t_end = 0.1 if quick else 0.2  # the block settles within 0.05 s
+    height = 0.012  # the block's top above the floor
+    front = 2 * math.sqrt(G * height)  # Ritter's dam-break front, the fastest a collapsing column runs
     t0 = time.perf_counter()
-    runs, worst, particles = {}, -math.inf, 0
+    runs, worst, fastest, particles = {}, -math.inf, 0.0, 0
     for modulus in SWEEP_MODULI:
         for viscosity in SWEEP_VISCOSITIES:
             sim = _simulation(sweep_shot(spacing, modulus, viscosity), arch)
             particles = sim.state.n_dynamic
             e0 = _energy(sim)
             m = sim.state.mass.to_numpy()[sim.state.n_boundary : sim.state.n].astype(np.float64)
-            pot = float(np.sum(m) * G * 0.006)  # the block's potential energy above the floor (centroid)
-            growth = -math.inf
+            pot = float(np.sum(m) * G * height / 2)  # the block's potential energy above the floor
+            growth, speed = -math.inf, 0.0
             for k in range(1, 11):
                 sim.advance_to(t_end * k / 10, k)
                 e = _energy(sim)
                 growth = max(growth, (e - e0) / pot if math.isfinite(e) else math.inf)
-            runs[f"G={modulus:g},mu={viscosity:g}"] = {"energy_growth": round(growth, 5), "substeps": sim.substeps}
-            worst = max(worst, growth)
+                speed = max(speed, sim.scheme.max_speed())
+            runs[f"G={modulus:g},mu={viscosity:g}"] = {
+                "energy_growth": round(growth, 5),
+                "max_speed_over_front": round(speed / front, 4),
+                "substeps": sim.substeps,
+            }
+            worst, fastest = max(worst, growth), max(fastest, speed / front)
     return CaseResult(
         "viscoelastic_sweep",
-        "max (E_kin + E_pot - E0) / E_pot over the sweep",
+        "max (E_kin + E_pot - E0) / E_pot over the sweep (and max speed / 2 sqrt(g H) <= 1)",
         worst,
         ENERGY_GROWTH_TOLERANCE,
-        worst <= ENERGY_GROWTH_TOLERANCE,
+        worst <= ENERGY_GROWTH_TOLERANCE and fastest <= 1.0,
         particles,
         round(time.perf_counter() - t0, 2),
-        runs,
+        runs | {"max_speed_over_front": round(fastest, 4)},
     )

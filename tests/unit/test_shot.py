@@ -97,6 +97,7 @@ def test_export_vtk_at_its_defaults_leaves_the_hash_as_before_the_stage(tmp_path
     shot = load_shot(a)
     before = shot.spec.model_dump(mode="json")
     del before["export"]["vtk"]  # the document as the shot schema had it before [export.vtk]
+    del before["render"]["regression"]  # and before [render.regression] (compare's thresholds)
     assert hashed_document(shot.spec) == before
     assert hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest() == shot.hash  # no assets
     a.write_text(src + "\n[export.vtk]\nboundary = true\n")  # the default, spelled out

@@ -52,5 +52,7 @@ def test_case_passes(cpu, case):
 def test_the_stability_sweep_is_finite_and_gains_no_energy(cpu):
     r = CASES["viscoelastic_sweep"](True, cpu)
     assert r.passed, r.details
-    assert len(r.details) == 9
-    assert all(math.isfinite(d["energy_growth"]) for d in r.details.values())
+    runs = {k: v for k, v in r.details.items() if k.startswith("G=")}
+    assert len(runs) == 9
+    assert all(math.isfinite(d["energy_growth"]) for d in runs.values())
+    assert r.details["max_speed_over_front"] <= 1.0
