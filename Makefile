@@ -79,7 +79,7 @@ bench: setup
 	$(VENV)/bin/tallow bench solver
 
 # the README's contact sheets: each hero shot run end to end (simulate, render) at its final profile
-SHEET_SHOTS ?= shots/candle.toml shots/wax_block_lamp.toml shots/wax_slope.toml
+SHEET_SHOTS ?= shots/candle.toml shots/wax_block_lamp.toml shots/wax_slope.toml shots/caramel_slump.toml
 sheets: setup
 	@mkdir -p docs/images
 	@for shot in $(SHEET_SHOTS); do \
