@@ -15,12 +15,9 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import re
 import shutil
-import socket
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -32,6 +29,7 @@ from pipeline.shot import LoadedShot, ShotError, ShotProblem
 from pipeline.shot.export import VdbSpec
 
 from .fluid import fluid_selection, frames_to_export, open_cache_of
+from .scratch import belongs_to_a_live_export, make_scratch, pid_alive, scratch_pattern
 from .splat import SplatTooLarge, VoxelBlock, splat
 
 log = logging.getLogger("tallow")
@@ -107,22 +105,8 @@ class WriterProcess:
 # the writer), removed when the export ends; one that a killed export left behind goes when the next
 # export into that folder starts, as do the writer's half-written `.<file>.vdb.<pid>.tmp` files.
 SCRATCH_PREFIX = ".tallow-vdb-"
-SCRATCH_NAME = re.compile(r"^\.tallow-vdb-(?P<host>[A-Za-z0-9._]+)-(?P<pid>\d+)-[A-Za-z0-9_]+$")
+SCRATCH_NAME = scratch_pattern(SCRATCH_PREFIX)
 WRITER_TMP = re.compile(r"^\..+\.vdb\.(?P<pid>\d+)\.tmp$")
-
-
-def _host() -> str:
-    return re.sub(r"[^A-Za-z0-9.]", "_", socket.gethostname())
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass
-    return True
 
 
 def remove_stale_scratch(out_dir: Path) -> list[Path]:
@@ -134,10 +118,10 @@ def remove_stale_scratch(out_dir: Path) -> list[Path]:
     for p in sorted(out_dir.iterdir()):
         if p.name.startswith(SCRATCH_PREFIX) and p.is_dir():
             m = SCRATCH_NAME.match(p.name)
-            if m and (m["host"] != _host() or int(m["pid"]) == os.getpid() or _pid_alive(int(m["pid"]))):
+            if m and belongs_to_a_live_export(m):
                 continue  # a running export's (here or on another host)
             shutil.rmtree(p, ignore_errors=True)
-        elif (m := WRITER_TMP.match(p.name)) and p.is_file() and not _pid_alive(int(m["pid"])):
+        elif (m := WRITER_TMP.match(p.name)) and p.is_file() and not pid_alive(int(m["pid"])):
             p.unlink(missing_ok=True)
         else:
             continue
@@ -201,7 +185,7 @@ def export_vdb(
     frames = frames_to_export(reader, frame_range)
     out_dir.mkdir(parents=True, exist_ok=True)
     # same disk: renames stay atomic; host and pid in the name tell a killed export's from a running one's
-    scratch = Path(tempfile.mkdtemp(prefix=f"{SCRATCH_PREFIX}{_host()}-{os.getpid()}-", dir=out_dir))
+    scratch = make_scratch(out_dir, SCRATCH_PREFIX)
     particles, mass, splat_s = 0, 0.0, 0.0
     writer = WriterProcess(spec.python, scratch)
     try:

@@ -27,8 +27,6 @@ import logging
 import os
 import re
 import shutil
-import socket
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +44,7 @@ from pipeline.shot import LoadedShot
 from pipeline.shot.export import VtkSpec
 
 from .fluid import fluid_selection, frames_to_export, open_cache_of
+from .scratch import belongs_to_a_live_export, make_scratch, scratch_pattern
 from .splat import splat
 from .surface import extract_surface, rest_density
 from .usd_colliders import collider_mesh
@@ -55,7 +54,7 @@ log = logging.getLogger("tallow")
 
 STAGE = "vtk"
 SCRATCH_PREFIX = ".tallow-vtk-"
-SCRATCH_NAME = re.compile(r"^\.tallow-vtk-(?P<host>[A-Za-z0-9._]+)-(?P<pid>\d+)-[A-Za-z0-9_]+$")
+SCRATCH_NAME = scratch_pattern(SCRATCH_PREFIX)
 
 
 @dataclass(frozen=True)
@@ -208,20 +207,6 @@ def pvd_text(entries: list[tuple[float, int, str, str]]) -> str:
 
 
 # ---------------------------------------------------------------- scratch folders
-def _host() -> str:
-    return re.sub(r"[^A-Za-z0-9.]", "_", socket.gethostname())
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass
-    return True
-
-
 def remove_stale_scratch(out_dir: Path) -> list[Path]:
     """Remove the scratch folders of exports that were killed (their process on this host is gone)."""
     removed = []
@@ -231,7 +216,7 @@ def remove_stale_scratch(out_dir: Path) -> list[Path]:
         m = SCRATCH_NAME.match(p.name)
         if not (m and p.is_dir()):
             continue
-        if m["host"] != _host() or int(m["pid"]) == os.getpid() or _pid_alive(int(m["pid"])):
+        if belongs_to_a_live_export(m):
             continue  # a running export's (here or on another host)
         shutil.rmtree(p, ignore_errors=True)
         log.info("vtk: removed %s, left by an export that was killed", p)
@@ -262,7 +247,7 @@ def export_vtk(
     frames = frames_to_export(reader, frame_range)  # every frame checked before anything is written
     out_dir.mkdir(parents=True, exist_ok=True)
     remove_stale_scratch(out_dir)
-    scratch = Path(tempfile.mkdtemp(prefix=f"{SCRATCH_PREFIX}{_host()}-{os.getpid()}-", dir=out_dir))
+    scratch = make_scratch(out_dir, SCRATCH_PREFIX)
     entries: list[tuple[float, int, str, str]] = []
     names: list[str] = []
     particles, frame_s = 0, []
