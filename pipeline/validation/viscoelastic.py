@@ -149,8 +149,7 @@ def maxwell_poiseuille(quick: bool, arch: str) -> CaseResult:
     modulus = nu * rho / lam
     times = (0.05, 0.1, 0.2, 0.3, 1.0)
     t0 = time.perf_counter()
-    # 30 layers in either variant (5 s): at 16 the wall mirror's first-order error puts τ_xy at
-    # 0.1 s 6.4 % off (4.0 % at 30), and the steady stress 2.9 % (1.9 %)
+    # 30 layers in either variant: the wall mirror is first order in the spacing (docs/validation.md)
     sim, L, F, samples = _startup_run(30, arch, modulus, times)
     details, transient = {}, 0.0
     for t, y, u, tau in samples:

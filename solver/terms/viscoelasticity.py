@@ -14,8 +14,8 @@ viscosity term's μ(T) is the Maxwell element's viscosity, G(T) the material's
 ones an elastic solid of modulus G. It needs no rest state, which a liquid does not have (the
 corotated elasticity of elasticity.py keeps one for the solid), and reduces exactly to the Newtonian
 melt as G → ∞. The corotational rate is the default because the upper-convected stress grows
-without bound once an extension rate passes 1/(2λ) (its infinite extensional viscosity): a caramel
-ball's impact blew up with it.
+without bound once an extension rate passes 1/(2λ) (its infinite extensional viscosity), as in an
+impact (docs/method.md).
 
 Time stepping, semi-implicit: over a substep with D held fixed the relaxation is exact,
 τ(Δt) = a τ + 2 b D with a = e^(−Δt/λ), b = μ (1 − a) (1 − a without float32 cancellation). The
@@ -69,8 +69,8 @@ def to_sym(m: ti.math.mat3) -> Sym:
 
 @ti.func
 def one_minus_exp(x: ti.f32) -> ti.f32:
-    """1 − e^(−x) without the cancellation of 1 − exp(−x) in float32 at small x (Δt ≪ λ: a stiff
-    elastic melt's b = μ (1 − a) would round to zero below x ≈ 6e-8 and lose digits well above)."""
+    """1 − e^(−x) without the cancellation of 1 − exp(−x) in float32 at small x (Δt ≪ λ, where
+    b = μ (1 − a) would otherwise round to zero)."""
     out = 1.0 - ti.exp(-x)
     if x < 1e-3:
         out = x * (1.0 - x * (0.5 - x / 6.0))
@@ -151,11 +151,12 @@ class Viscoelasticity(Term):
         self._link()
 
     @ti.func
-    def modulus(self, i: ti.i32) -> ti.f32:
+    def modulus(self, i: ti.i32, mu: ti.f32) -> ti.f32:
+        """G of particle i whose viscosity is μ: the term's constant, μ / λ, or the material's G(T)."""
         s = self.ctx.state
         g = ti.cast(self.modulus_value, ti.f32)
         if ti.static(self.fixed_relaxation):
-            g = s.mu[i] / self.relaxation_value
+            g = mu / self.relaxation_value
         elif ti.static(not self.fixed_modulus):
             g = self.modulus_table.at(s.object[i], s.temperature[i])
         return g
@@ -167,18 +168,11 @@ class Viscoelasticity(Term):
         ti.loop_config(serialize=loops.inline)
         for i in range(s.n_boundary, s.n):
             if s.phase[i] == LIQUID:
-                s.elastic_stress[i] = to_sym(2.0 * self._modulus_at_rest(i) * self.initial_strain[None])
-
-    @ti.func
-    def _modulus_at_rest(self, i: ti.i32) -> ti.f32:
-        """G before the first substep (a fixed relaxation time needs μ, from the table here)."""
-        s = self.ctx.state
-        g = ti.cast(self.modulus_value, ti.f32)
-        if ti.static(self.fixed_relaxation):
-            g = self.tables.viscosity(s.object[i], s.temperature[i]) / self.relaxation_value
-        elif ti.static(not self.fixed_modulus):
-            g = self.modulus_table.at(s.object[i], s.temperature[i])
-        return g
+                s.elastic_stress[i] = to_sym(
+                    2.0
+                    * self.modulus(i, self.tables.viscosity(s.object[i], s.temperature[i]))
+                    * self.initial_strain[None]
+                )
 
     # ------------------------------------------------------------ ∇v
     @ti.func
@@ -224,7 +218,7 @@ class Viscoelasticity(Term):
                     W = 0.5 * (L - L.transpose())
                     tau += dt * (W @ tau - tau @ W)
                 mu = s.mu[i]
-                G = self.modulus(i)
+                G = self.modulus(i, mu)
                 x = dt * G / mu  # Δt / λ, λ = μ/G
                 a = ti.exp(-x)
                 b = mu * one_minus_exp(x)

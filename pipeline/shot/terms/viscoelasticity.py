@@ -21,7 +21,7 @@ class ViscoelasticityParams(Spec):
 
     # the objective stress rate: "corotational" (Jaumann: the stress turns with the melt's spin; stress
     # stays bounded in fast extension) or "upper_convected" (Oldroyd: stretched with the melt, whose
-    # stress grows without bound once the extension rate passes 1/(2λ): a drop's impact blew up with it)
+    # stress grows without bound once the extension rate passes 1/(2λ); docs/method.md)
     rate: Literal["corotational", "upper_convected"] = "corotational"
     # Pa; overrides every material's shear_modulus_table (a constant G)
     shear_modulus: PositiveFloat | None = None
