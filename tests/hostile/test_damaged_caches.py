@@ -328,7 +328,8 @@ KILLED_EXPORT = textwrap.dedent("""
 @pytest.mark.skipif(not has_pyopenvdb(), reason=f"{VDB_PYTHON} lacks pyopenvdb: apt-get install python3-openvdb")
 def test_killed_vdb_export_scratch_removed_by_the_next(run):
     from pipeline.shot.export import VdbSpec
-    from render.export.vdb_volume import SCRATCH_PREFIX, _host, export_vdb
+    from render.export.scratch import host_tag
+    from render.export.vdb_volume import SCRATCH_PREFIX, export_vdb
 
     out = run / "vdb"
     proc = subprocess.Popen(
@@ -346,7 +347,7 @@ def test_killed_vdb_export_scratch_removed_by_the_next(run):
     assert len(left) == 1 and f"-{proc.pid}-" in left[0].name, "the killed export left no scratch folder"
     legacy = out / ".tallow-vdb-k3j4h5g6"  # an older export's unnamed scratch
     legacy.mkdir()
-    live = out / f"{SCRATCH_PREFIX}{_host()}-{os.getppid()}-abc123"  # a running export's: kept
+    live = out / f"{SCRATCH_PREFIX}{host_tag()}-{os.getppid()}-abc123"  # a running export's: kept
     live.mkdir()
     figures = export_vdb(CacheReader(run / "cache"), out, VdbSpec(), 0.004)
     assert figures["frames"] == 5
